@@ -1,0 +1,1 @@
+//! purkinje-affetto: see the crate description; modules are added by their issue.

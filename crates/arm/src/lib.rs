@@ -1,0 +1,1 @@
+//! purkinje-arm: see the crate description; modules are added by their issue.

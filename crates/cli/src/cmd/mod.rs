@@ -1,0 +1,12 @@
+//! One module per subcommand; each turns its arguments into library settings and calls the
+//! library.
+
+pub mod affetto;
+pub mod babble;
+pub mod config;
+pub mod experiment;
+pub mod ik;
+pub mod reservoir;
+pub mod run;
+pub mod sim;
+pub mod track;

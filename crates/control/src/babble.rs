@@ -1,0 +1,1 @@
+//! Motor babbling; filled in by its issue.

@@ -1,0 +1,1 @@
+//! Babbling datasets; filled in by its issue.

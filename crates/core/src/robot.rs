@@ -1,0 +1,250 @@
+//! The [`Robot`] trait: what every robot purkinje drives looks like.
+//!
+//! The control loop is tick-based: one call to [`Robot::step`] sends one 30 Hz joint command
+//! and returns what was observed at the end of that tick. Time is an input: a simulated robot
+//! advances its simulated clock by exactly one tick per call and runs as fast as the CPU
+//! allows; a real robot's implementation blocks until the next 30 Hz slot. Library code never
+//! reads the wall clock.
+//!
+//! Safety is part of the contract: every implementation clamps each command to 5–95 %
+//! ([`crate::Joints::clamped_command`]) before it reaches an actuator, so no caller can send
+//! an unsafe command, and a lost robot surfaces as a [`RobotError`] that stops the run.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Joints, Pixel};
+
+/// What the robot reports at the end of one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    /// Tick count since the robot was created (the tick this observation ends).
+    pub tick: u64,
+    /// Measured joint angles in % of range (potentiometers: carries sensor noise).
+    pub joints_pct: Joints,
+    /// End-effector position in camera pixels, or `None` when the camera lost the ball.
+    pub pixel: Option<Pixel>,
+    /// Depth of the end-effector in mm, when a depth channel exists and measured it.
+    pub depth_mm: Option<f64>,
+}
+
+/// Why a robot stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    /// No sensory data arrived for too long: the robot is considered lost.
+    #[error("robot lost: no sensory packet for {silent_ms} ms (watchdog limit {limit_ms} ms)")]
+    Watchdog {
+        /// How long the robot has been silent, in ms.
+        silent_ms: u64,
+        /// The configured watchdog limit, in ms.
+        limit_ms: u64,
+    },
+    /// Too many malformed packets in a row.
+    #[error("robot sent {count} malformed packets in a row (limit {limit}); last: {last_error}")]
+    Malformed {
+        /// Malformed packets in a row.
+        count: u64,
+        /// The configured limit.
+        limit: u64,
+        /// What was wrong with the last one.
+        last_error: String,
+    },
+    /// The run was interrupted (Ctrl-C or an abort request).
+    #[error("run interrupted by the user")]
+    Interrupted,
+    /// A transport failure (socket, file).
+    #[error("robot I/O failed during {during}: {source}")]
+    Io {
+        /// What the driver was doing.
+        during: &'static str,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// A robot arm with four joints and a camera watching its end-effector.
+///
+/// One [`step`](Robot::step) is one 30 Hz tick. `rest`, `home` and `reset` have default
+/// implementations in terms of `step`, which real-time implementations may keep.
+pub trait Robot {
+    /// Sends `command` (joint targets in %, clamped to 5–95 % by the implementation) for one
+    /// tick and returns the observation at the end of that tick.
+    fn step(&mut self, command: Joints) -> Result<Observation, RobotError>;
+
+    /// Ticks elapsed since the robot was created.
+    fn tick(&self) -> u64;
+
+    /// The last command actually sent, after clamping (home before the first command).
+    fn last_command(&self) -> Joints;
+
+    /// A short name for logs and results ("sim", "affetto").
+    fn name(&self) -> &str;
+
+    /// Holds the last command for `ticks` ticks (a rest under the robot's PID) and returns the
+    /// last observation.
+    fn rest(&mut self, ticks: u64) -> Result<Observation, RobotError> {
+        let command = self.last_command();
+        self.hold(command, ticks)
+    }
+
+    /// Commands `command` for `ticks` ticks (at least one) and returns the last observation.
+    fn hold(&mut self, command: Joints, ticks: u64) -> Result<Observation, RobotError> {
+        let mut obs = self.step(command)?;
+        for _ in 1..ticks {
+            obs = self.step(command)?;
+        }
+        Ok(obs)
+    }
+
+    /// Commands the home posture (50 % on every joint) and holds it for `ticks` ticks.
+    fn home(&mut self, ticks: u64) -> Result<Observation, RobotError> {
+        self.hold(Joints::home(), ticks)
+    }
+}
+
+/// Algorithm 1's timing (thesis §4.2): hold each command 2 s, read the last valid detection
+/// of the final second, and every 50 samples go home and rest 5 s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HoldTiming {
+    /// Ticks each command is held (default 60 = 2 s).
+    pub hold_ticks: u64,
+    /// The final ticks of the hold in which the last valid detection is read (default 30 = 1 s).
+    pub read_window_ticks: u64,
+    /// Home and rest after this many samples (default 50, i.e. every 100 s of holding).
+    pub rest_every: u64,
+    /// Length of that rest in ticks (default 150 = 5 s).
+    pub rest_ticks: u64,
+}
+
+impl Default for HoldTiming {
+    fn default() -> Self {
+        Self { hold_ticks: 60, read_window_ticks: 30, rest_every: 50, rest_ticks: 150 }
+    }
+}
+
+/// What [`hold_and_read`] saw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoldReading {
+    /// The observation at the end of the hold.
+    pub last: Observation,
+    /// The last observation of the read window whose ball was seen (`None`: never seen).
+    pub seen: Option<Observation>,
+}
+
+/// Holds `command` for `timing.hold_ticks` ticks and returns the last valid detection of the
+/// final `timing.read_window_ticks` ticks (Algorithm 1's reading of one sample).
+pub fn hold_and_read<R: Robot + ?Sized>(
+    robot: &mut R,
+    command: Joints,
+    timing: &HoldTiming,
+) -> Result<HoldReading, RobotError> {
+    let hold = timing.hold_ticks.max(1);
+    let window_start = hold.saturating_sub(timing.read_window_ticks.min(hold));
+    let mut seen = None;
+    let mut last = robot.step(command)?;
+    for t in 1..=hold {
+        if t > 1 {
+            last = robot.step(command)?;
+        }
+        if t > window_start && last.pixel.is_some() {
+            seen = Some(last);
+        }
+    }
+    Ok(HoldReading { last, seen })
+}
+
+impl<R: Robot + ?Sized> Robot for Box<R> {
+    fn step(&mut self, command: Joints) -> Result<Observation, RobotError> {
+        (**self).step(command)
+    }
+    fn tick(&self) -> u64 {
+        (**self).tick()
+    }
+    fn last_command(&self) -> Joints {
+        (**self).last_command()
+    }
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn rest(&mut self, ticks: u64) -> Result<Observation, RobotError> {
+        (**self).rest(ticks)
+    }
+    fn hold(&mut self, command: Joints, ticks: u64) -> Result<Observation, RobotError> {
+        (**self).hold(command, ticks)
+    }
+    fn home(&mut self, ticks: u64) -> Result<Observation, RobotError> {
+        (**self).home(ticks)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A robot whose joints jump to the command: enough to test the default methods.
+    struct Ideal {
+        tick: u64,
+        last: Joints,
+    }
+
+    impl Robot for Ideal {
+        fn step(&mut self, command: Joints) -> Result<Observation, RobotError> {
+            self.last = command.clamped_command();
+            self.tick += 1;
+            Ok(Observation { tick: self.tick, joints_pct: self.last, pixel: None, depth_mm: None })
+        }
+        fn tick(&self) -> u64 {
+            self.tick
+        }
+        fn last_command(&self) -> Joints {
+            self.last
+        }
+        fn name(&self) -> &str {
+            "ideal"
+        }
+    }
+
+    #[test]
+    fn hold_and_read_takes_the_last_seen_tick_of_the_window() {
+        struct Blinking(Ideal);
+        impl Robot for Blinking {
+            fn step(&mut self, command: Joints) -> Result<Observation, RobotError> {
+                let mut obs = self.0.step(command)?;
+                // seen on even ticks only
+                obs.pixel = (obs.tick % 2 == 0).then_some(Pixel::new(obs.tick as f64, 0.0));
+                Ok(obs)
+            }
+            fn tick(&self) -> u64 {
+                self.0.tick()
+            }
+            fn last_command(&self) -> Joints {
+                self.0.last_command()
+            }
+            fn name(&self) -> &str {
+                "blinking"
+            }
+        }
+        let mut r = Blinking(Ideal { tick: 0, last: Joints::home() });
+        let timing = HoldTiming { hold_ticks: 61, read_window_ticks: 30, ..HoldTiming::default() };
+        let reading = hold_and_read(&mut r, Joints::splat(30.0), &timing).unwrap();
+        assert_eq!(reading.last.tick, 61);
+        assert_eq!(reading.seen.unwrap().tick, 60);
+        assert_eq!(r.tick(), 61);
+    }
+
+    #[test]
+    fn default_hold_rest_home_count_ticks() {
+        let mut r = Ideal { tick: 0, last: Joints::home() };
+        r.hold(Joints::splat(20.0), 10).unwrap();
+        assert_eq!(r.tick(), 10);
+        let obs = r.rest(5).unwrap();
+        assert_eq!(obs.joints_pct, Joints::splat(20.0));
+        assert_eq!(r.tick(), 15);
+        let obs = r.home(1).unwrap();
+        assert_eq!(obs.joints_pct, Joints::home());
+        let mut boxed: Box<dyn Robot> = Box::new(r);
+        boxed.step(Joints::splat(200.0)).unwrap();
+        assert_eq!(boxed.last_command(), Joints::splat(95.0));
+    }
+}

@@ -1,0 +1,1 @@
+//! purkinje-experiment: see the crate description; modules are added by their issue.

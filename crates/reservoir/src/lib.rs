@@ -1,0 +1,1 @@
+//! purkinje-reservoir: see the crate description; modules are added by their issue.

@@ -1,0 +1,1 @@
+//! purkinje-vision: see the crate description; modules are added by their issue.

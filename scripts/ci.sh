@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Runs exactly what CI runs (.ci/run calls this): formatting, lints, the test suite, docs,
+# and a compile of the benchmarks. Needs only the Rust toolchain and cargo-nextest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
+export RUSTDOCFLAGS="${RUSTDOCFLAGS:--D warnings}"
+
+step() { printf '\n=== %s ===\n' "$*"; }
+
+step "format"
+cargo fmt --all -- --check
+step "clippy"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+step "tests (the README's test command)"
+cargo nextest run --workspace --locked --no-fail-fast
+step "doc tests"
+cargo test --workspace --doc --locked
+step "benchmarks compile"
+cargo bench --workspace --no-run --locked
+echo
+echo "ci: all checks passed"
