@@ -166,7 +166,8 @@ pub fn write_npy(path: &Path, rows: usize, cols: usize, data: &[f64]) -> Result<
     let arr = ndarray::Array2::from_shape_vec((rows, cols), data.to_vec())
         .map_err(|e| IoError::Npy { path: path.into(), problem: e.to_string() })?;
     let mut bytes = Vec::new();
-    arr.write_npy(&mut bytes).map_err(|e| IoError::Npy { path: path.into(), problem: e.to_string() })?;
+    arr.write_npy(&mut bytes)
+        .map_err(|e| IoError::Npy { path: path.into(), problem: e.to_string() })?;
     write_atomic(path, &bytes)
 }
 

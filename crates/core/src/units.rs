@@ -41,7 +41,8 @@ mod tests {
 
     #[test]
     fn clamp_keeps_every_value_in_range() {
-        for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1e300, 0.0, 4.99, 50.0, 95.01, 1e300] {
+        for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1e300, 0.0, 4.99, 50.0, 95.01, 1e300]
+        {
             let c = clamp_command_pct(v);
             assert!((CMD_MIN_PCT..=CMD_MAX_PCT).contains(&c), "{v} -> {c}");
         }
