@@ -171,8 +171,13 @@ pub fn compare(a: &[f64], b: &[f64]) -> Result<Comparison, StatsError> {
 }
 
 #[cfg(test)]
+// the reference values are written with all the digits the hand computation gave
+#[allow(clippy::excessive_precision)]
 mod tests {
     use super::*;
+
+    /// (a, b, t, ν, p)
+    type Case<'a> = (&'a [f64], &'a [f64], f64, f64, f64);
 
     fn close(a: f64, b: f64, rel: f64) -> bool {
         (a - b).abs() <= rel * b.abs().max(1e-300)
@@ -200,7 +205,7 @@ mod tests {
 
     #[test]
     fn welch_matches_published_examples() {
-        let cases: [(&[f64], &[f64], f64, f64, f64); 3] = [
+        let cases: [Case<'_>; 3] = [
             (&A1, &A2, -2.4553563982860051, 24.988529290231414, 0.021378001462867032),
             (&B1, &B2, -1.5654335235985052, 9.9047412486508289, 0.14884169660532799),
             (&C1, &C2, -2.2255120399698532, 24.524634944257348, 0.035484530830010218),
