@@ -1,0 +1,466 @@
+//! The robot config: where Affetto is, which joints are the arm, the host-side PID, safety
+//! limits and the camera source. Read from TOML, validated once ([`AffettoConfig::validate`])
+//! before any socket is opened or any packet sent.
+//!
+//! ```toml
+//! listen = "0.0.0.0:50000"        # host address the robot's sensory packets arrive at
+//! robot = "192.168.5.10:50010"    # robot PC address valve commands go to
+//! n_joints = 13
+//! active_joints = [2, 3, 4, 5]    # Affetto indices of J1..J4
+//! watchdog_ms = 200
+//! [camera]
+//! kind = "udp"                     # "none" | "udp" | "csv"
+//! listen = "0.0.0.0:50020"
+//! ```
+
+use std::net::{SocketAddr, ToSocketAddrs};
+use std::path::{Path, PathBuf};
+
+use purkinje_core::N_JOINTS;
+use serde::{Deserialize, Serialize};
+
+use crate::protocol::{AFFETTO_DOF, VALVE_MAX_KPA, VALVE_MIN_KPA};
+
+/// Affetto's host-side PID settings for J1–J4 (affctrllib's `[affetto.ctrl.pid]` for the
+/// arm's joints). Defaults: affctrllib's gains for Affetto indices 2–5, stiffness 400 kPa.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PidConfig {
+    /// Proportional gains, kPa per % (default 5.48, 3.08, 3.64, 3.4).
+    pub kp: [f64; N_JOINTS],
+    /// Derivative gains, kPa per %/s (default 0.044, 0.148, 0.016, 0.016).
+    pub kd: [f64; N_JOINTS],
+    /// Integral gains on the per-tick error sum (no dt), kPa per % (default 0.0005, 0.0036,
+    /// 0.001, 0.0009).
+    pub ki: [f64; N_JOINTS],
+    /// Co-contraction pressure: `ca = stiffness + u`, `cb = stiffness − u`, kPa (default 400).
+    pub stiffness_kpa: f64,
+}
+
+impl Default for PidConfig {
+    fn default() -> Self {
+        Self {
+            kp: [5.48, 3.08, 3.64, 3.4],
+            kd: [0.044, 0.148, 0.016, 0.016],
+            ki: [0.0005, 0.0036, 0.001, 0.0009],
+            stiffness_kpa: 400.0,
+        }
+    }
+}
+
+/// Where the end-effector pixel comes from (`[camera] kind = ...`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraKind {
+    /// No camera: every observation has `pixel: None`.
+    #[default]
+    None,
+    /// A tracking program sends UDP datagrams of `x y r` lines to `camera.listen` (pixels;
+    /// `r` ≤ 0 or a non-finite coordinate = ball not seen; an optional 4th field is the depth
+    /// in mm).
+    Udp,
+    /// A text file `camera.path` a tracker appends `x,y[,r[,depth_mm]]` lines to; the newest
+    /// complete line is the current detection (non-numeric lines such as a header are skipped).
+    Csv,
+}
+
+/// The camera settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// The source (default none).
+    pub kind: CameraKind,
+    /// Address to listen on for `kind = "udp"`, e.g. "0.0.0.0:50020".
+    pub listen: Option<String>,
+    /// File to follow for `kind = "csv"`.
+    pub path: Option<PathBuf>,
+    /// A detection older than this counts as "not seen", in ms (default 200).
+    pub max_age_ms: u64,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self { kind: CameraKind::None, listen: None, path: None, max_age_ms: 200 }
+    }
+}
+
+impl CameraConfig {
+    /// A UDP camera listening on `listen`.
+    pub fn udp(listen: impl Into<String>) -> Self {
+        Self { kind: CameraKind::Udp, listen: Some(listen.into()), ..Self::default() }
+    }
+
+    /// A followed file.
+    pub fn csv(path: impl Into<PathBuf>) -> Self {
+        Self { kind: CameraKind::Csv, path: Some(path.into()), ..Self::default() }
+    }
+}
+
+/// Everything the real-robot driver needs. Plain fields with documented units and defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AffettoConfig {
+    /// Host address to receive sensory packets on (default "0.0.0.0:50000", affctrllib's
+    /// local port). Port 0 picks a free port (tests).
+    pub listen: String,
+    /// Robot PC address valve commands are sent to (default "192.168.5.10:50010").
+    pub robot: String,
+    /// Joints in each packet (default 13, Affetto's DOF).
+    pub n_joints: usize,
+    /// Affetto indices (0-based) of J1–J4 (default 2, 3, 4, 5: left shoulder abduction,
+    /// shoulder flexion, elbow rotation, elbow flexion).
+    pub active_joints: [usize; N_JOINTS],
+    /// `[ca, cb]` pressures held on every inactive joint, kPa (default 0, 0: affctrllib's
+    /// default inactive pressure).
+    pub inactive_pressure_kpa: [f64; 2],
+    /// `[ca, cb]` pressures sent on every joint when the run stops (watchdog, Ctrl-C, error,
+    /// end), kPa (default 0, 0: vent all chambers).
+    pub safe_pressure_kpa: [f64; 2],
+    /// Rate of the robot's sensory stream, Hz; dq is estimated as the difference of filtered
+    /// angles over 1/rate (affctrllib `AffState`; default 100).
+    pub sensory_hz: f64,
+    /// Length of affctrllib's moving-average filter, in packets (default 5; 1 = no filter).
+    pub filter_points: usize,
+    /// Host-side control rate, Hz (default 30, the thesis's command rate).
+    pub control_hz: f64,
+    /// Stop the run when no valid sensory packet arrived for this long, ms (default 200).
+    pub watchdog_ms: u64,
+    /// Stop the run after this many malformed packets in a row (default 10).
+    pub malformed_limit: u64,
+    /// How long to wait for the first sensory packets when connecting, ms (default 2000).
+    pub startup_timeout_ms: u64,
+    /// Optional rate limit: largest change of a joint target per tick, % (default none).
+    pub max_step_pct: Option<f64>,
+    /// Host-side PID.
+    pub pid: PidConfig,
+    /// Camera source for the end-effector pixel.
+    pub camera: CameraConfig,
+}
+
+impl Default for AffettoConfig {
+    fn default() -> Self {
+        Self {
+            listen: "0.0.0.0:50000".into(),
+            robot: "192.168.5.10:50010".into(),
+            n_joints: AFFETTO_DOF,
+            active_joints: [2, 3, 4, 5],
+            inactive_pressure_kpa: [0.0, 0.0],
+            safe_pressure_kpa: [0.0, 0.0],
+            sensory_hz: 100.0,
+            filter_points: 5,
+            control_hz: 30.0,
+            watchdog_ms: 200,
+            malformed_limit: 10,
+            startup_timeout_ms: 2000,
+            max_step_pct: None,
+            pid: PidConfig::default(),
+            camera: CameraConfig::default(),
+        }
+    }
+}
+
+/// What is wrong with a robot config (or its file).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read robot config {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for this config.
+    #[error("robot config {path}: {message}")]
+    Toml {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message (names the line and key).
+        message: String,
+    },
+    /// An address does not parse or resolve.
+    #[error("{field} = '{value}' is not a usable address (expected HOST:PORT): {reason}")]
+    BadAddress {
+        /// The config key.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// Why it failed.
+        reason: String,
+    },
+    /// A joint index is outside the packet.
+    #[error("active_joints contains {index}, but the robot has {n_joints} joints (0..{n_joints})")]
+    JointIndex {
+        /// The index given.
+        index: usize,
+        /// The joint count.
+        n_joints: usize,
+    },
+    /// A joint is listed twice.
+    #[error("active_joints lists joint {index} twice")]
+    DuplicateJoint {
+        /// The index given twice.
+        index: usize,
+    },
+    /// A pressure outside the valves' 0–600 kPa.
+    #[error("{field} = {value} kPa is outside the valves' range 0-600 kPa")]
+    Pressure {
+        /// The config key.
+        field: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A number that must be positive (and finite) is not.
+    #[error("{field} = {value} must be positive and finite")]
+    NotPositive {
+        /// The config key.
+        field: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A PID gain that is not finite.
+    #[error("pid.{field}[{joint}] = {value} is not a finite gain")]
+    Gain {
+        /// "kp", "kd" or "ki".
+        field: &'static str,
+        /// 0-based joint (J1 = 0).
+        joint: usize,
+        /// The value.
+        value: f64,
+    },
+    /// A camera source lacks its setting.
+    #[error("camera kind = \"{kind}\" needs {field}")]
+    Missing {
+        /// The missing key.
+        field: &'static str,
+        /// The camera kind.
+        kind: &'static str,
+    },
+    /// A background thread could not be started.
+    #[error("cannot start the {what} thread: {source}")]
+    Thread {
+        /// What the thread is for.
+        what: &'static str,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A socket could not be bound (port in use, address not local).
+    #[error("cannot bind {what} to {addr}: {source} (is another program using the port?)")]
+    Bind {
+        /// What the socket is for.
+        what: &'static str,
+        /// The address.
+        addr: SocketAddr,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Resolves `HOST:PORT` (an IP or a host name) to one socket address, preferring IPv4.
+pub fn resolve_addr(field: &'static str, value: &str) -> Result<SocketAddr, ConfigError> {
+    let bad = |reason: String| ConfigError::BadAddress { field, value: value.into(), reason };
+    if let Ok(a) = value.parse::<SocketAddr>() {
+        return Ok(a);
+    }
+    if !value.contains(':') {
+        return Err(bad("no port given".into()));
+    }
+    let addrs: Vec<SocketAddr> = value.to_socket_addrs().map_err(|e| bad(e.to_string()))?.collect();
+    addrs
+        .iter()
+        .find(|a| a.is_ipv4())
+        .or(addrs.first())
+        .copied()
+        .ok_or_else(|| bad("resolves to no address".into()))
+}
+
+fn positive(field: &'static str, value: f64) -> Result<(), ConfigError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::NotPositive { field, value })
+    }
+}
+
+fn pressure(field: &'static str, value: f64) -> Result<(), ConfigError> {
+    if value.is_finite() && (VALVE_MIN_KPA..=VALVE_MAX_KPA).contains(&value) {
+        Ok(())
+    } else {
+        Err(ConfigError::Pressure { field, value })
+    }
+}
+
+/// A validated config's resolved addresses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Addresses {
+    /// Where sensory packets are received.
+    pub listen: SocketAddr,
+    /// Where valve commands go.
+    pub robot: SocketAddr,
+    /// Where camera lines are received (UDP camera only).
+    pub camera: Option<SocketAddr>,
+}
+
+impl AffettoConfig {
+    /// Reads a TOML robot config.
+    pub fn from_toml_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.into(), source })?;
+        Self::from_toml_str(&text)
+            .map_err(|message| ConfigError::Toml { path: path.into(), message })
+    }
+
+    /// Parses TOML text; the error is the parser's message.
+    pub fn from_toml_str(text: &str) -> Result<Self, String> {
+        toml::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// The config as TOML text.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Checks every rule and resolves the addresses. Nothing is sent or bound.
+    pub fn validate(&self) -> Result<Addresses, ConfigError> {
+        let listen = resolve_addr("listen", &self.listen)?;
+        let robot = resolve_addr("robot", &self.robot)?;
+        if robot.port() == 0 {
+            return Err(ConfigError::BadAddress {
+                field: "robot",
+                value: self.robot.clone(),
+                reason: "port 0 is not a destination".into(),
+            });
+        }
+        if robot.ip().is_unspecified() {
+            return Err(ConfigError::BadAddress {
+                field: "robot",
+                value: self.robot.clone(),
+                reason: "an unspecified address (0.0.0.0) is not a destination".into(),
+            });
+        }
+        let camera = match self.camera.kind {
+            CameraKind::Udp => match &self.camera.listen {
+                Some(listen) => Some(resolve_addr("camera.listen", listen)?),
+                None => return Err(ConfigError::Missing { field: "camera.listen", kind: "udp" }),
+            },
+            CameraKind::Csv if self.camera.path.is_none() => {
+                return Err(ConfigError::Missing { field: "camera.path", kind: "csv" });
+            }
+            CameraKind::None | CameraKind::Csv => None,
+        };
+        if self.n_joints == 0 {
+            return Err(ConfigError::NotPositive { field: "n_joints", value: 0.0 });
+        }
+        for (i, &index) in self.active_joints.iter().enumerate() {
+            if index >= self.n_joints {
+                return Err(ConfigError::JointIndex { index, n_joints: self.n_joints });
+            }
+            if self.active_joints[..i].contains(&index) {
+                return Err(ConfigError::DuplicateJoint { index });
+            }
+        }
+        for k in 0..2 {
+            pressure("inactive_pressure_kpa", self.inactive_pressure_kpa[k])?;
+            pressure("safe_pressure_kpa", self.safe_pressure_kpa[k])?;
+        }
+        pressure("pid.stiffness_kpa", self.pid.stiffness_kpa)?;
+        for (field, gains) in [("kp", self.pid.kp), ("kd", self.pid.kd), ("ki", self.pid.ki)] {
+            for (joint, &value) in gains.iter().enumerate() {
+                if !value.is_finite() {
+                    return Err(ConfigError::Gain { field, joint, value });
+                }
+            }
+        }
+        positive("sensory_hz", self.sensory_hz)?;
+        positive("control_hz", self.control_hz)?;
+        positive("filter_points", self.filter_points as f64)?;
+        positive("watchdog_ms", self.watchdog_ms as f64)?;
+        positive("malformed_limit", self.malformed_limit as f64)?;
+        positive("startup_timeout_ms", self.startup_timeout_ms as f64)?;
+        if let Some(step) = self.max_step_pct {
+            positive("max_step_pct", step)?;
+        }
+        Ok(Addresses { listen, robot, camera })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(c: &AffettoConfig) -> ConfigError {
+        c.validate().unwrap_err()
+    }
+
+    #[test]
+    fn default_is_valid_and_round_trips_through_toml() {
+        let c = AffettoConfig::default();
+        let a = c.validate().unwrap();
+        assert_eq!(a.listen.port(), 50000);
+        assert_eq!(a.robot.port(), 50010);
+        let back = AffettoConfig::from_toml_str(&c.to_toml_string()).unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn toml_camera_sources_parse() {
+        let c = AffettoConfig::from_toml_str(
+            "robot = \"127.0.0.1:9\"\n[camera]\nkind = \"udp\"\nlisten = \"127.0.0.1:0\"\n",
+        )
+        .unwrap();
+        assert_eq!(c.camera, CameraConfig::udp("127.0.0.1:0"));
+        assert_eq!(c.camera.max_age_ms, 200);
+        let c =
+            AffettoConfig::from_toml_str("[camera]\nkind = \"csv\"\npath = \"t.csv\"\n").unwrap();
+        assert_eq!(c.camera, CameraConfig::csv("t.csv"));
+        assert!(AffettoConfig::from_toml_str("bogus = 1\n").unwrap_err().contains("bogus"));
+        let c = AffettoConfig::from_toml_str("[camera]\nkind = \"udp\"\n").unwrap();
+        assert!(matches!(c.validate(), Err(ConfigError::Missing { field: "camera.listen", .. })));
+    }
+
+    #[test]
+    fn bad_address_is_rejected() {
+        let c = AffettoConfig { robot: "not an address".into(), ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::BadAddress { field: "robot", .. }));
+        let c = AffettoConfig { listen: "127.0.0.1".into(), ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::BadAddress { field: "listen", .. }));
+        let c = AffettoConfig { robot: "127.0.0.1:0".into(), ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::BadAddress { field: "robot", .. }));
+        let c = AffettoConfig { robot: "0.0.0.0:50010".into(), ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::BadAddress { field: "robot", .. }));
+        let c = AffettoConfig { listen: "127.0.0.1:99999".into(), ..Default::default() };
+        assert!(err(&c).to_string().contains("127.0.0.1:99999"));
+    }
+
+    #[test]
+    fn joint_index_beyond_joint_count_is_rejected() {
+        let c = AffettoConfig { active_joints: [2, 3, 4, 13], ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::JointIndex { index: 13, n_joints: 13 }));
+        let c = AffettoConfig { n_joints: 4, ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::JointIndex { index: 4, n_joints: 4 }));
+        let c = AffettoConfig { active_joints: [2, 3, 3, 5], ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::DuplicateJoint { index: 3 }));
+    }
+
+    #[test]
+    fn pressures_gains_and_rates_are_checked() {
+        let c = AffettoConfig { safe_pressure_kpa: [0.0, 700.0], ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::Pressure { field: "safe_pressure_kpa", .. }));
+        let c = AffettoConfig { inactive_pressure_kpa: [-1.0, 0.0], ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::Pressure { field: "inactive_pressure_kpa", .. }));
+        let mut c = AffettoConfig::default();
+        c.pid.kd[1] = f64::NAN;
+        assert!(matches!(err(&c), ConfigError::Gain { field: "kd", joint: 1, .. }));
+        let c = AffettoConfig { watchdog_ms: 0, ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::NotPositive { field: "watchdog_ms", .. }));
+        let c = AffettoConfig { max_step_pct: Some(-1.0), ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::NotPositive { field: "max_step_pct", .. }));
+        let c = AffettoConfig { sensory_hz: f64::INFINITY, ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::NotPositive { field: "sensory_hz", .. }));
+        let c = AffettoConfig { filter_points: 0, ..Default::default() };
+        assert!(matches!(err(&c), ConfigError::NotPositive { field: "filter_points", .. }));
+    }
+}

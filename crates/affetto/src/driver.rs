@@ -1,0 +1,620 @@
+//! [`AffettoRobot`]: the real robot as a [`Robot`].
+//!
+//! Three background threads: the sensory receiver (100 Hz packets → moving-average filter,
+//! dq), the camera source, and the **control thread**, which runs Affetto's PID host-side at
+//! 30 Hz on its own clock exactly as affctrllib's `AffCtrlThread` does, so the arm is held
+//! under the PID even while the caller is busy (a rest between movements, a readout update).
+//!
+//! One control tick `n` (at `t0 + n/30 s`):
+//! 1. check the safety conditions: abort flag (Ctrl-C), watchdog (no valid sensory packet for
+//!    `watchdog_ms`), malformed packets in a row ≥ `malformed_limit`. On any of them: send the
+//!    safe pressures to every joint (three times: UDP may drop one), record the fault, stop;
+//! 2. read the filtered state → the observation of tick `n` (what the previous command led to);
+//! 3. give the caller a short grace (a quarter tick) to hand in its next target;
+//! 4. PID on the active joints (`q_des` = target, `dq_des` = 0), inactive joints at their
+//!    configured pressure, send one valve packet.
+//!
+//! [`Robot::step`] hands in a target (clamped to 5–95 % and rate limited first), waits until a
+//! tick applied it, then until the next tick observed the result, and returns that: one step
+//! = one 30 Hz tick of wall-clock time. Nothing is sent before the first step.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use purkinje_arm::pid::{AffettoPid, PidGains};
+use purkinje_core::{Joints, N_JOINTS, Observation, Pixel, Robot, RobotError};
+
+use crate::camera::CameraFeed;
+use crate::config::{Addresses, AffettoConfig, ConfigError};
+use crate::protocol::format_valve_command;
+use crate::receiver::{Receiver, SensorShared, SensorySnapshot, bind_udp, lock, snapshot};
+
+/// How many times the safe pressures are sent when a run stops.
+const SAFE_REPEATS: usize = 3;
+/// A tick whose wake-up is later than this counts as late (ms).
+const LATE_MS: f64 = 5.0;
+
+/// Why [`AffettoRobot::bind`] / [`BoundAffetto::start`] failed. Nothing was sent.
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    /// The config is invalid or a socket could not be bound.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// No sensory packet arrived in time.
+    #[error(
+        "no sensory packets from the robot on {listen} within {waited_ms} ms \
+         (received {valid} valid of {received}; last problem: {last_error})"
+    )]
+    NoSensoryData {
+        /// Address listened on.
+        listen: SocketAddr,
+        /// How long it waited.
+        waited_ms: u64,
+        /// Valid packets received.
+        valid: u64,
+        /// Datagrams received.
+        received: u64,
+        /// The last malformed packet's problem ("none").
+        last_error: String,
+    },
+}
+
+/// Sets the abort flag of a running [`AffettoRobot`] from anywhere (a Ctrl-C handler): the
+/// control thread sends the safe pressures within one tick and the next step fails with
+/// [`RobotError::Interrupted`].
+#[derive(Debug, Clone)]
+pub struct AbortHandle(Arc<AtomicBool>);
+
+impl AbortHandle {
+    /// Requests the stop.
+    pub fn abort(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    /// True once aborted.
+    pub fn is_aborted(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+}
+
+/// Real-time statistics of the control thread.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct TimingStats {
+    /// Control ticks run.
+    pub ticks: u64,
+    /// Mean wake-up delay after the tick's deadline, ms.
+    pub mean_jitter_ms: f64,
+    /// Largest wake-up delay, ms.
+    pub max_jitter_ms: f64,
+    /// Ticks that woke more than 5 ms late.
+    pub late_ticks: u64,
+    /// Tick slots skipped because the thread woke more than a whole tick late.
+    pub missed_ticks: u64,
+    /// Steps whose target was applied one tick later than asked (the caller handed it in
+    /// after the grace window).
+    pub slow_steps: u64,
+}
+
+/// Why the control thread stopped (a clonable mirror of the [`RobotError`] it becomes).
+#[derive(Debug, Clone, PartialEq)]
+enum Fault {
+    Watchdog { silent_ms: u64, limit_ms: u64 },
+    Malformed { count: u64, limit: u64, last_error: String },
+    Interrupted,
+    Io { during: &'static str, kind: std::io::ErrorKind, message: String },
+    Stopped,
+}
+
+impl Fault {
+    fn to_error(&self) -> RobotError {
+        match self.clone() {
+            Fault::Watchdog { silent_ms, limit_ms } => RobotError::Watchdog { silent_ms, limit_ms },
+            Fault::Malformed { count, limit, last_error } => {
+                RobotError::Malformed { count, limit, last_error }
+            }
+            Fault::Interrupted => RobotError::Interrupted,
+            Fault::Io { during, kind, message } => {
+                RobotError::Io { during, source: std::io::Error::new(kind, message) }
+            }
+            Fault::Stopped => RobotError::Io {
+                during: "control",
+                source: std::io::Error::other("the control thread has stopped"),
+            },
+        }
+    }
+}
+
+#[derive(Debug)]
+struct Ctl {
+    target: Option<Joints>,
+    target_seq: u64,
+    applied_seq: u64,
+    applied_at: u64,
+    boundary: u64,
+    observed: Joints,
+    detection: Option<crate::camera::Detection>,
+    fault: Option<Fault>,
+    timing: TimingStats,
+    jitter_sum_ms: f64,
+    last_valves_kpa: Vec<[f64; 2]>,
+    packets_sent: u64,
+}
+
+#[derive(Debug)]
+struct Shared {
+    ctl: Mutex<Ctl>,
+    cv: Condvar,
+    stop: AtomicBool,
+}
+
+/// Everything the control thread needs, fixed at start.
+#[derive(Debug, Clone)]
+struct Plan {
+    n_joints: usize,
+    active: [usize; N_JOINTS],
+    inactive_kpa: [f64; 2],
+    safe_kpa: [f64; 2],
+    period: Duration,
+    grace: Duration,
+    watchdog: Duration,
+    malformed_limit: u64,
+    robot: SocketAddr,
+}
+
+impl Plan {
+    fn safe_packet(&self) -> String {
+        format_valve_command(&vec![self.safe_kpa; self.n_joints])
+    }
+}
+
+/// The robot with its sockets bound but nothing started or sent: lets a caller learn the
+/// listen address (port 0 in tests) before the robot starts streaming.
+#[derive(Debug)]
+pub struct BoundAffetto {
+    config: AffettoConfig,
+    addrs: Addresses,
+    sensory: UdpSocket,
+    command: UdpSocket,
+    camera: Option<CameraFeed>,
+}
+
+impl BoundAffetto {
+    /// The address sensory packets are received on.
+    pub fn listen_addr(&self) -> SocketAddr {
+        self.sensory.local_addr().unwrap_or(self.addrs.listen)
+    }
+
+    /// Starts receiving, waits for the first `filter_points` valid packets (a clear error
+    /// after `startup_timeout_ms`), then starts the control thread. Still nothing is sent
+    /// until the first [`Robot::step`].
+    pub fn start(self) -> Result<AffettoRobot, ConnectError> {
+        let c = &self.config;
+        let listen = self.listen_addr();
+        let receiver = Receiver::start(self.sensory, c.n_joints, c.filter_points, c.sensory_hz)
+            .map_err(|source| ConfigError::Thread { what: "sensory", source })?;
+        let timeout = Duration::from_millis(c.startup_timeout_ms);
+        if !receiver.wait_for_packets(c.filter_points as u64, timeout) {
+            let s = snapshot(&receiver.shared);
+            return Err(ConnectError::NoSensoryData {
+                listen,
+                waited_ms: c.startup_timeout_ms,
+                valid: s.valid,
+                received: s.received,
+                last_error: s.last_error.unwrap_or_else(|| "none".into()),
+            });
+        }
+        let plan = Plan {
+            n_joints: c.n_joints,
+            active: c.active_joints,
+            inactive_kpa: c.inactive_pressure_kpa,
+            safe_kpa: c.safe_pressure_kpa,
+            period: Duration::from_secs_f64(1.0 / c.control_hz),
+            grace: Duration::from_secs_f64(0.25 / c.control_hz),
+            watchdog: Duration::from_millis(c.watchdog_ms),
+            malformed_limit: c.malformed_limit,
+            robot: self.addrs.robot,
+        };
+        let pid = AffettoPid::new(
+            std::array::from_fn(|i| PidGains::new(c.pid.kp[i], c.pid.kd[i], c.pid.ki[i])),
+            c.pid.stiffness_kpa,
+        );
+        let observed = measured(&receiver.shared, &plan.active);
+        let shared = Arc::new(Shared {
+            ctl: Mutex::new(Ctl {
+                target: None,
+                target_seq: 0,
+                applied_seq: 0,
+                applied_at: 0,
+                boundary: 0,
+                observed,
+                detection: None,
+                fault: None,
+                timing: TimingStats::default(),
+                jitter_sum_ms: 0.0,
+                last_valves_kpa: Vec::new(),
+                packets_sent: 0,
+            }),
+            cv: Condvar::new(),
+            stop: AtomicBool::new(false),
+        });
+        let abort = AbortHandle(Arc::new(AtomicBool::new(false)));
+        let camera = self.camera.map(Arc::new);
+        let control = {
+            let shared = Arc::clone(&shared);
+            let sensors = Arc::clone(&receiver.shared);
+            let abort = abort.clone();
+            let camera = camera.clone();
+            let plan = plan.clone();
+            let socket = self.command;
+            std::thread::Builder::new().name("affetto-control".into()).spawn(move || {
+                control_loop(&plan, pid, &socket, &shared, &sensors, &abort, camera.as_deref())
+            })
+        }
+        .map_err(|source| ConfigError::Thread { what: "control", source })?;
+        Ok(AffettoRobot {
+            shared,
+            receiver,
+            _camera: camera,
+            control: Some(control),
+            abort,
+            tick: 0,
+            last: Joints::home(),
+            commanded: false,
+            max_step_pct: c.max_step_pct,
+            period: plan.period,
+        })
+    }
+}
+
+/// The real Affetto (or a virtual one) over UDP. See the module docs.
+#[derive(Debug)]
+pub struct AffettoRobot {
+    shared: Arc<Shared>,
+    receiver: Receiver,
+    _camera: Option<Arc<CameraFeed>>,
+    control: Option<JoinHandle<()>>,
+    abort: AbortHandle,
+    tick: u64,
+    last: Joints,
+    commanded: bool,
+    max_step_pct: Option<f64>,
+    period: Duration,
+}
+
+/// The command that may leave the host: `command` clamped to 5–95 % (non-finite → 50 %),
+/// then, with a rate limit, moved at most `max_step_pct` from `previous`, and clamped again.
+pub fn safe_command(command: Joints, previous: Joints, max_step_pct: Option<f64>) -> Joints {
+    let c = command.clamped_command();
+    match max_step_pct {
+        Some(step) if step.is_finite() && step > 0.0 => {
+            let p = previous.clamped_command();
+            Joints(std::array::from_fn(|i| p[i] + (c[i] - p[i]).clamp(-step, step)))
+                .clamped_command()
+        }
+        _ => c,
+    }
+}
+
+fn measured(sensors: &Mutex<SensorShared>, active: &[usize; N_JOINTS]) -> Joints {
+    let s = lock(sensors);
+    let st = s.estimator.state();
+    Joints(std::array::from_fn(|i| st.get(active[i]).map_or(f64::NAN, |j| j.q_pct)))
+}
+
+fn send_safe(plan: &Plan, socket: &UdpSocket, shared: &Shared) {
+    let packet = plan.safe_packet();
+    for _ in 0..SAFE_REPEATS {
+        let _ = socket.send_to(packet.as_bytes(), plan.robot);
+    }
+    let mut c = lock(&shared.ctl);
+    c.last_valves_kpa = vec![plan.safe_kpa; plan.n_joints];
+    c.packets_sent += SAFE_REPEATS as u64;
+}
+
+fn control_loop(
+    plan: &Plan,
+    mut pid: AffettoPid,
+    socket: &UdpSocket,
+    shared: &Shared,
+    sensors: &Mutex<SensorShared>,
+    abort: &AbortHandle,
+    camera: Option<&CameraFeed>,
+) {
+    let t0 = Instant::now();
+    let mut n: u64 = 0;
+    let mut ever_sent = false;
+    let fault = loop {
+        n += 1;
+        let deadline = t0 + plan.period.mul_f64(n as f64);
+        let now = Instant::now();
+        if deadline > now {
+            std::thread::sleep(deadline - now);
+        }
+        if shared.stop.load(Ordering::SeqCst) {
+            break Fault::Stopped;
+        }
+        let woke = Instant::now();
+        let jitter = woke.saturating_duration_since(deadline);
+        if jitter > plan.period {
+            let behind = (jitter.as_secs_f64() / plan.period.as_secs_f64()).floor() as u64;
+            n += behind;
+            lock(&shared.ctl).timing.missed_ticks += behind;
+        }
+        // 1. safety
+        let (joints, dq) = {
+            let s = lock(sensors);
+            if abort.is_aborted() {
+                break Fault::Interrupted;
+            }
+            let silent = s.last_valid.map_or(Duration::MAX, |t| woke.saturating_duration_since(t));
+            if silent > plan.watchdog {
+                break Fault::Watchdog {
+                    silent_ms: silent.as_millis().min(u128::from(u64::MAX)) as u64,
+                    limit_ms: plan.watchdog.as_millis() as u64,
+                };
+            }
+            if s.malformed_in_a_row >= plan.malformed_limit {
+                break Fault::Malformed {
+                    count: s.malformed_in_a_row,
+                    limit: plan.malformed_limit,
+                    last_error: s.last_error.clone().unwrap_or_default(),
+                };
+            }
+            let st = s.estimator.state();
+            let q = Joints(std::array::from_fn(|i| st[plan.active[i]].q_pct));
+            let dq = Joints(std::array::from_fn(|i| st[plan.active[i]].dq_pct_s));
+            (q, dq)
+        };
+        let detection = camera.and_then(CameraFeed::current);
+        // 2. publish the observation of this tick, 3. wait briefly for a new target
+        let target = {
+            let mut c = lock(&shared.ctl);
+            let ms = jitter.as_secs_f64() * 1e3;
+            c.timing.ticks += 1;
+            c.jitter_sum_ms += ms;
+            c.timing.mean_jitter_ms = c.jitter_sum_ms / c.timing.ticks as f64;
+            c.timing.max_jitter_ms = c.timing.max_jitter_ms.max(ms);
+            if ms > LATE_MS {
+                c.timing.late_ticks += 1;
+            }
+            c.boundary = n;
+            c.observed = joints;
+            c.detection = detection;
+            shared.cv.notify_all();
+            let (mut c, _) = shared
+                .cv
+                .wait_timeout_while(c, plan.grace, |c| {
+                    c.target_seq == c.applied_seq && !shared.stop.load(Ordering::SeqCst)
+                })
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            c.applied_seq = c.target_seq;
+            c.applied_at = n;
+            shared.cv.notify_all();
+            c.target
+        };
+        // 4. PID and send (only once the caller has commanded something)
+        let Some(target) = target else { continue };
+        let valves = pid.update(&target, &Joints::splat(0.0), &joints, &dq);
+        let mut all = vec![plan.inactive_kpa; plan.n_joints];
+        for (i, &j) in plan.active.iter().enumerate() {
+            all[j] = valves[i];
+        }
+        let packet = format_valve_command(&all);
+        if let Err(e) = socket.send_to(packet.as_bytes(), plan.robot) {
+            // A refused send on loopback (nobody listening yet) is not fatal; others are.
+            if e.kind() != std::io::ErrorKind::ConnectionRefused {
+                break Fault::Io {
+                    during: "sending valve commands",
+                    kind: e.kind(),
+                    message: e.to_string(),
+                };
+            }
+        }
+        ever_sent = true;
+        let mut c = lock(&shared.ctl);
+        c.last_valves_kpa = all;
+        c.packets_sent += 1;
+    };
+    // Safe pressures on every way out (also a normal stop, if anything was ever sent).
+    if ever_sent || fault != Fault::Stopped {
+        send_safe(plan, socket, shared);
+    }
+    let mut c = lock(&shared.ctl);
+    c.fault = Some(fault);
+    shared.cv.notify_all();
+}
+
+impl AffettoRobot {
+    /// Validates `config` and binds its sockets (sensory, command, camera). Nothing is sent.
+    pub fn bind(config: &AffettoConfig) -> Result<BoundAffetto, ConnectError> {
+        let addrs = config.validate()?;
+        let sensory = bind_udp("the sensory socket", addrs.listen)?;
+        let local: SocketAddr = if addrs.robot.is_ipv4() {
+            if addrs.robot.ip().is_loopback() { "127.0.0.1:0" } else { "0.0.0.0:0" }
+        } else {
+            "[::]:0"
+        }
+        .parse()
+        .map_err(|e: std::net::AddrParseError| ConfigError::BadAddress {
+            field: "robot",
+            value: config.robot.clone(),
+            reason: e.to_string(),
+        })?;
+        let command = bind_udp("the command socket", local)?;
+        let camera = CameraFeed::start(&config.camera)?;
+        Ok(BoundAffetto { config: config.clone(), addrs, sensory, command, camera })
+    }
+
+    /// [`AffettoRobot::bind`] then [`BoundAffetto::start`].
+    pub fn connect(config: &AffettoConfig) -> Result<Self, ConnectError> {
+        Self::bind(config)?.start()
+    }
+
+    /// A handle that stops the robot safely from another thread (Ctrl-C).
+    pub fn abort_handle(&self) -> AbortHandle {
+        self.abort.clone()
+    }
+
+    /// Control-thread timing so far.
+    pub fn timing(&self) -> TimingStats {
+        lock(&self.shared.ctl).timing
+    }
+
+    /// The sensory stream's state and counters.
+    pub fn sensors(&self) -> SensorySnapshot {
+        snapshot(&self.receiver.shared)
+    }
+
+    /// The last valve packet sent, `[ca, cb]` kPa per joint (empty before the first).
+    pub fn last_valves_kpa(&self) -> Vec<[f64; 2]> {
+        lock(&self.shared.ctl).last_valves_kpa.clone()
+    }
+
+    /// Valve packets sent.
+    pub fn packets_sent(&self) -> u64 {
+        lock(&self.shared.ctl).packets_sent
+    }
+
+    /// Stops the control thread (it sends the safe pressures if it ever sent anything) and
+    /// returns the timing statistics.
+    pub fn shutdown(mut self) -> TimingStats {
+        self.stop_threads();
+        self.timing()
+    }
+
+    fn stop_threads(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        self.shared.cv.notify_all();
+        if let Some(t) = self.control.take() {
+            let _ = t.join();
+        }
+    }
+
+    /// Waits on the control state until `done` or a fault; the wait is bounded so a dead
+    /// control thread surfaces as an error.
+    fn wait_for(
+        &self,
+        mut done: impl FnMut(&Ctl) -> bool,
+    ) -> Result<(Joints, Option<crate::camera::Detection>, u64), RobotError> {
+        let limit = Instant::now() + self.period.mul_f64(30.0) + Duration::from_secs(1);
+        let mut c = lock(&self.shared.ctl);
+        loop {
+            if let Some(f) = &c.fault {
+                return Err(f.to_error());
+            }
+            if done(&c) {
+                return Ok((c.observed, c.detection, c.applied_at));
+            }
+            let now = Instant::now();
+            if now >= limit {
+                return Err(RobotError::Io {
+                    during: "waiting for the control thread",
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::TimedOut,
+                        "no control tick for over a second",
+                    ),
+                });
+            }
+            c = self
+                .shared
+                .cv
+                .wait_timeout(c, (limit - now).min(self.period))
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .0;
+        }
+    }
+}
+
+impl Drop for AffettoRobot {
+    fn drop(&mut self) {
+        self.stop_threads();
+    }
+}
+
+impl Robot for AffettoRobot {
+    fn step(&mut self, command: Joints) -> Result<Observation, RobotError> {
+        let previous = if self.commanded {
+            self.last
+        } else {
+            // the first command is rate limited from where the arm is
+            let m = lock(&self.shared.ctl).observed;
+            if m.is_finite() { m } else { Joints::home() }
+        };
+        let command = safe_command(command, previous, self.max_step_pct);
+        let seq = {
+            let mut c = lock(&self.shared.ctl);
+            if let Some(f) = &c.fault {
+                return Err(f.to_error());
+            }
+            c.target = Some(command);
+            c.target_seq += 1;
+            self.shared.cv.notify_all();
+            c.target_seq
+        };
+        self.last = command;
+        self.commanded = true;
+        let asked_at = lock(&self.shared.ctl).boundary;
+        let (_, _, applied_at) = self.wait_for(|c| c.applied_seq >= seq)?;
+        if applied_at > asked_at + 1 {
+            lock(&self.shared.ctl).timing.slow_steps += 1;
+        }
+        let (joints, detection, _) = self.wait_for(|c| c.boundary > applied_at)?;
+        self.tick += 1;
+        let pixel: Option<Pixel> = detection.and_then(|d| d.pixel);
+        Ok(Observation {
+            tick: self.tick,
+            joints_pct: joints,
+            pixel,
+            depth_mm: detection.and_then(|d| d.depth_mm),
+        })
+    }
+
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    fn last_command(&self) -> Joints {
+        self.last
+    }
+
+    fn name(&self) -> &str {
+        "affetto"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// No command outside 5–95 % for any controller output, with or without rate limit.
+        #[test]
+        fn safe_command_is_always_in_range(
+            cmd in prop::array::uniform4(prop_oneof![
+                any::<f64>(), -1e3..1e3f64, Just(f64::NAN), Just(f64::INFINITY)
+            ]),
+            prev in prop::array::uniform4(any::<f64>()),
+            step in prop_oneof![Just(None), (0.0..20.0f64).prop_map(Some), any::<f64>().prop_map(Some)],
+        ) {
+            let out = safe_command(Joints(cmd), Joints(prev), step);
+            for v in out.0 {
+                prop_assert!((5.0..=95.0).contains(&v), "{v}");
+            }
+            if let Some(s) = step.filter(|s| s.is_finite() && *s > 0.0) {
+                let p = Joints(prev).clamped_command();
+                prop_assert!(out.max_abs_diff(&p) <= s + 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn rate_limit_moves_at_most_the_step() {
+        let out = safe_command(Joints([90.0, 10.0, 50.0, 52.0]), Joints::home(), Some(3.0));
+        assert_eq!(out, Joints([53.0, 47.0, 50.0, 52.0]));
+        assert_eq!(safe_command(Joints::splat(99.0), Joints::home(), None), Joints::splat(95.0));
+    }
+}

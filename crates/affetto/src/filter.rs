@@ -1,0 +1,169 @@
+//! Sensory filtering as affctrllib's `AffState` does it: a moving average over the last
+//! `n` packets on q, pa and pb of every joint, and dq as the difference of consecutive
+//! filtered angles divided by the sensory period:
+//!
+//! `q̄(k) = (1/n) Σ_{i=0}^{n−1} q(k−i)`,  `dq(k) = (q̄(k) − q̄(k−1)) · f_sensory`.
+//!
+//! One deviation: affctrllib starts its buffer at zeros and relies on an idle phase of 100
+//! packets before control starts; here the buffer starts filled with the first packet, which
+//! is the same once `n` packets have arrived and never shows the start-up ramp from 0.
+
+use std::collections::VecDeque;
+
+use crate::protocol::{JointReading, SensoryPacket};
+
+/// affctrllib's `Filter`: a moving average over the last `n_points` samples.
+#[derive(Debug, Clone)]
+pub struct MovingAverage {
+    buffer: VecDeque<f64>,
+    sum: f64,
+    n_points: usize,
+    since_resum: u32,
+}
+
+impl MovingAverage {
+    /// A filter over `n_points` samples (at least 1).
+    pub fn new(n_points: usize) -> Self {
+        Self {
+            buffer: VecDeque::with_capacity(n_points.max(1)),
+            sum: 0.0,
+            n_points: n_points.max(1),
+            since_resum: 0,
+        }
+    }
+
+    /// Adds a sample and returns the current average. The first sample fills the buffer.
+    pub fn update(&mut self, x: f64) -> f64 {
+        if self.buffer.is_empty() {
+            self.buffer.extend(std::iter::repeat_n(x, self.n_points));
+            self.sum = x * self.n_points as f64;
+            return x;
+        }
+        self.buffer.push_back(x);
+        let old = self.buffer.pop_front().unwrap_or(x);
+        self.sum += x - old;
+        // Re-sum now and then so rounding never accumulates over hours of packets.
+        self.since_resum += 1;
+        if self.since_resum >= 1000 || !self.sum.is_finite() {
+            self.since_resum = 0;
+            self.sum = self.buffer.iter().sum();
+        }
+        self.sum / self.n_points as f64
+    }
+}
+
+/// Filtered state of one joint.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct JointState {
+    /// Filtered angle, %.
+    pub q_pct: f64,
+    /// Angular velocity estimate, %/s.
+    pub dq_pct_s: f64,
+    /// Filtered pressure of chamber a, kPa.
+    pub pa_kpa: f64,
+    /// Filtered pressure of chamber b, kPa.
+    pub pb_kpa: f64,
+}
+
+/// Filters a stream of sensory packets (every joint).
+#[derive(Debug, Clone)]
+pub struct StateEstimator {
+    filters: Vec<[MovingAverage; 3]>,
+    state: Vec<JointState>,
+    raw: Vec<JointReading>,
+    sensory_hz: f64,
+    n_points: usize,
+    updates: u64,
+}
+
+impl StateEstimator {
+    /// An estimator for `n_joints` joints, a moving average of `n_points`, packets at
+    /// `sensory_hz`.
+    pub fn new(n_joints: usize, n_points: usize, sensory_hz: f64) -> Self {
+        let make = || {
+            [
+                MovingAverage::new(n_points),
+                MovingAverage::new(n_points),
+                MovingAverage::new(n_points),
+            ]
+        };
+        Self {
+            filters: (0..n_joints).map(|_| make()).collect(),
+            state: vec![JointState::default(); n_joints],
+            raw: vec![JointReading::default(); n_joints],
+            sensory_hz,
+            n_points,
+            updates: 0,
+        }
+    }
+
+    /// Feeds one packet (its joint count must match; extra or missing joints are ignored).
+    pub fn update(&mut self, packet: &SensoryPacket) {
+        let first = self.updates == 0;
+        for ((f, s), (raw, r)) in self
+            .filters
+            .iter_mut()
+            .zip(self.state.iter_mut())
+            .zip(self.raw.iter_mut().zip(&packet.joints))
+        {
+            *raw = *r;
+            let q = f[0].update(r.q_pct);
+            s.dq_pct_s = if first { 0.0 } else { (q - s.q_pct) * self.sensory_hz };
+            s.q_pct = q;
+            s.pa_kpa = f[1].update(r.pa_kpa);
+            s.pb_kpa = f[2].update(r.pb_kpa);
+        }
+        self.updates += 1;
+    }
+
+    /// The filtered state of every joint.
+    pub fn state(&self) -> &[JointState] {
+        &self.state
+    }
+
+    /// The last raw reading of every joint.
+    pub fn raw(&self) -> &[JointReading] {
+        &self.raw
+    }
+
+    /// Packets seen.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// The filter length.
+    pub fn n_points(&self) -> usize {
+        self.n_points
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moving_average_matches_the_definition() {
+        let mut f = MovingAverage::new(3);
+        assert_eq!(f.update(3.0), 3.0);
+        assert!((f.update(6.0) - 4.0).abs() < 1e-12); // (3 + 3 + 6) / 3
+        assert!((f.update(9.0) - 6.0).abs() < 1e-12); // (3 + 6 + 9) / 3
+        assert!((f.update(0.0) - 5.0).abs() < 1e-12); // (6 + 9 + 0) / 3
+    }
+
+    #[test]
+    fn dq_of_a_ramp_is_its_slope() {
+        let mut e = StateEstimator::new(1, 5, 100.0);
+        for k in 0..50 {
+            let q = 10.0 + 0.3 * k as f64; // 0.3 % per packet = 30 %/s
+            e.update(&SensoryPacket {
+                joints: vec![JointReading { q_pct: q, pa_kpa: 200.0, pb_kpa: 300.0 }],
+            });
+        }
+        let s = e.state()[0];
+        assert!((s.dq_pct_s - 30.0).abs() < 1e-9, "{s:?}");
+        // moving average of a ramp lags by (n-1)/2 samples
+        assert!((s.q_pct - (10.0 + 0.3 * 47.0)).abs() < 1e-9, "{s:?}");
+        assert_eq!((s.pa_kpa, s.pb_kpa), (200.0, 300.0));
+        assert_eq!(e.updates(), 50);
+    }
+}
