@@ -92,6 +92,7 @@ struct Shared {
     stats: Mutex<VirtualStats>,
     stop: AtomicBool,
     paused: AtomicBool,
+    sensory_to: Mutex<SocketAddr>,
 }
 
 /// A running virtual Affetto (stops when dropped).
@@ -143,13 +144,14 @@ impl VirtualAffetto {
             }),
             stop: AtomicBool::new(false),
             paused: AtomicBool::new(false),
+            sensory_to: Mutex::new(sensory_to),
         });
         let thread = {
             let shared = Arc::clone(&shared);
             let config = config.clone();
             std::thread::Builder::new()
                 .name("virtual-affetto".into())
-                .spawn(move || serve(arm, &config, &socket, &out, sensory_to, camera_to, &shared))
+                .spawn(move || serve(arm, &config, &socket, &out, camera_to, &shared))
         }
         .map_err(|source| ConfigError::Thread { what: "virtual Affetto", source })?;
         Ok(Self { shared, thread: Some(thread), listen })
@@ -163,6 +165,11 @@ impl VirtualAffetto {
     /// Stops (`true`) or resumes sending sensory packets (a lost robot, for the watchdog).
     pub fn pause_sensory(&self, paused: bool) {
         self.shared.paused.store(paused, Ordering::SeqCst);
+    }
+
+    /// Redirects the sensory stream (e.g. to a driver bound on an ephemeral port).
+    pub fn set_sensory_to(&self, addr: SocketAddr) {
+        *lock(&self.shared.sensory_to) = addr;
     }
 
     /// Counters and state now.
@@ -191,7 +198,6 @@ fn serve(
     config: &VirtualConfig,
     socket: &UdpSocket,
     out: &UdpSocket,
-    sensory_to: SocketAddr,
     camera_to: Option<SocketAddr>,
     shared: &Shared,
 ) -> SimArm {
@@ -236,6 +242,7 @@ fn serve(
                 JointReading { q_pct: sensed[i], pa_kpa: pressures[i][0], pb_kpa: pressures[i][1] };
         }
         let paused = shared.paused.load(Ordering::SeqCst);
+        let sensory_to = *lock(&shared.sensory_to);
         let sent = !paused && out.send_to(format_sensory(&packet).as_bytes(), sensory_to).is_ok();
         let mut camera_sent = 0;
         if let Some(cam) = camera_to {
