@@ -1,1 +1,31 @@
-//! purkinje-report: see the crate description; modules are added by their issue.
+//! # purkinje-report — plots and reports of purkinje runs
+//!
+//! Two layers, both taking plain data (no simulator or model types):
+//!
+//! - [`plot`]: figures written as PNG **and** SVG by the same call (`<base>.png`,
+//!   `<base>.svg`), with plotters and an embedded DejaVu Sans font (registered as
+//!   "sans-serif", so no system fonts are needed; see [`plot::ensure_font`]):
+//!   - [`plot::line_bands`] — lines with ±std bands (MSE per training step per condition,
+//!     Fig. 5.5a);
+//!   - [`plot::bars`] — grouped bars with error bars (best RMSE per condition, Fig. 5.5b;
+//!     MAFD per joint, Fig. 5.18);
+//!   - [`plot::trajectory`] — 2-D trajectories against the target with error lines
+//!     (Fig. 3.3/3.4), several loops (Fig. 5.6), mean ± std circles (Fig. 4.10b/c, 5.7); the
+//!     image y axis grows downward, as the camera sees it;
+//!   - [`plot::traces`] — many series over time, as subplots or stacked lanes (reservoir
+//!     outputs, Fig. 5.11/5.12; commanded angles, Fig. 5.20);
+//!   - [`plot::spectrum_bars`] — FFT magnitude per frequency, each bar split by phase-bin
+//!     share (Fig. 5.14/5.15).
+//!
+//!   Non-finite values are skipped; a plot with nothing finite to draw returns
+//!   [`plot::PlotError::NoData`]; constant data get a padded range. Nothing panics.
+//! - [`doc`]: a small document model, [`doc::Report`] (sections of paragraphs, lists, tables,
+//!   figures, and the "thesis vs this run" table of [`doc::VsTable`]), rendered to
+//!   `report.md` and a self-contained `report.html` (inline CSS, images referenced
+//!   relatively), both written atomically.
+
+pub mod doc;
+pub mod plot;
+
+pub use doc::{Block, Figure, Report, ReportError, Section, Table, Thesis, VsRow, VsTable};
+pub use plot::{PlotError, PlotFiles, PlotSize};
