@@ -217,30 +217,34 @@ mod trajectory {
 
     #[test]
     fn y_axis_points_down() {
-        // a point at small y (top of the image) must be drawn above one at large y
+        // track 0 (blue) at image y ≈ 10, track 1 (orange) at y ≈ 300, both at x = 100 (the
+        // middle of the plot): blue must be drawn above orange, as the camera sees it
         let dir = tempfile::tempdir().expect("tempdir");
         let size = PlotSize::new(400, 400);
         let p = TrajectoryPlot {
-            tracks: vec![Track {
-                points: vec![Pixel::new(100.0, 10.0), Pixel::new(100.0, 10.5)],
-                ..Default::default()
-            }],
-            target: vec![Pixel::new(100.0, 300.0), Pixel::new(100.0, 300.5)],
+            tracks: vec![
+                Track {
+                    points: vec![Pixel::new(99.0, 10.0), Pixel::new(101.0, 10.0)],
+                    ..Default::default()
+                },
+                Track {
+                    points: vec![Pixel::new(99.0, 300.0), Pixel::new(101.0, 300.0)],
+                    ..Default::default()
+                },
+            ],
             ..Default::default()
         };
         let files = plot::trajectory(&p, &dir.path().join("y"), size).expect("plot");
         let img = image::open(&files.png).expect("decodes").to_rgb8();
-        // rows containing the track's blue and the target's black
-        let rows_with = |want: fn([u8; 3]) -> bool| -> Vec<u32> {
+        let rows_with = |want: [u8; 3]| -> Vec<u32> {
             (0..img.height())
-                .filter(|&y| (100..img.width()).any(|x| want(img.get_pixel(x, y).0)))
+                .filter(|&y| (0..img.width()).any(|x| img.get_pixel(x, y).0 == want))
                 .collect()
         };
-        let blue = rows_with(|p| p == [31, 119, 180]);
-        let black = rows_with(|p| p == [0, 0, 0]);
-        assert!(!blue.is_empty() && !black.is_empty());
-        let mean = |v: &[u32]| v.iter().map(|&y| f64::from(y)).sum::<f64>() / v.len() as f64;
-        assert!(mean(&blue) < mean(&black), "y = 10 is drawn above y = 300");
+        let blue = rows_with([31, 119, 180]);
+        let orange = rows_with([255, 127, 14]);
+        assert!(!blue.is_empty() && !orange.is_empty(), "both tracks drawn");
+        assert!(blue.iter().max() < orange.iter().min(), "y = 10 is drawn above y = 300");
     }
 
     #[test]

@@ -183,8 +183,12 @@ impl Drawable for Prepared<'_> {
         if let Some(s) = &spec.spread {
             let red = RGBColor(214, 39, 40);
             let st = ShapeStyle::from(&red.mix(0.8)).stroke_width(1);
-            let circles = s.mean.iter().zip(&s.radius_px).filter_map(|(m, &r)| {
-                (m.x.is_finite() && m.y.is_finite() && r.is_finite()).then(|| {
+            let circles = s
+                .mean
+                .iter()
+                .zip(&s.radius_px)
+                .filter(|(m, r)| m.x.is_finite() && m.y.is_finite() && r.is_finite())
+                .map(|(m, &r)| {
                     let r = r.abs();
                     let pts: Vec<(f64, f64)> = (0..=32)
                         .map(|i| {
@@ -193,8 +197,7 @@ impl Drawable for Prepared<'_> {
                         })
                         .collect();
                     PathElement::new(pts, st)
-                })
-            });
+                });
             let anno = chart.draw_series(circles)?;
             if !s.name.is_empty() {
                 anno.label(s.name.as_str()).legend(move |(x, y)| Circle::new((x + 10, y), 5, st));
