@@ -23,9 +23,13 @@
 //!   figures, and the "thesis vs this run" table of [`doc::VsTable`]), rendered to
 //!   `report.md` and a self-contained `report.html` (inline CSS, images referenced
 //!   relatively), both written atomically.
+//! - [`thesis`]: the thesis's reported numbers with their sections ([`thesis::facts`]) and
+//!   [`thesis::check_findings`], which states from this run's MSE curves whether the thesis's
+//!   four findings hold, by fixed rules.
 
 pub mod doc;
 pub mod plot;
+pub mod thesis;
 
 pub use doc::{Block, Figure, Report, ReportError, Section, Table, Thesis, VsRow, VsTable};
 pub use plot::{PlotError, PlotFiles, PlotSize};
