@@ -1,1 +1,33 @@
-//! purkinje-arm: see the crate description; modules are added by their issue.
+//! # purkinje-arm — the simulated Affetto arm
+//!
+//! [`SimArm`] is the default [`purkinje_core::Robot`]: Affetto's left arm (the real robot's
+//! joint indices 2–5, the thesis's J1–J4) driven by Affetto's own PID ([`pid::AffettoPid`])
+//! at 30 Hz, producing antagonistic valve pressures (0–600 kPa around a 400 kPa stiffness)
+//! that reach the chambers after a dead time and a first-order lag; the joints stick and slide
+//! against the pressure difference (static/sliding friction), carry a posture-dependent
+//! gravity load, are speed-limited and slightly coupled; a slowly wandering sliding gain makes
+//! repeated movements differ; joints grow cold at rest (the warm-up effect). The ball at the
+//! end of a child-sized 4-DoF arm ([`kinematics`]) is seen by a pinhole camera 1.5 m in front
+//! (1 px ≈ 0.087 cm), with pixel noise, lost detections and a failing depth channel.
+//!
+//! - [`params`]: every parameter, with units and defaults ([`SimArmParams`]).
+//! - [`sim`]: the plant and the [`Robot`](purkinje_core::Robot) implementation.
+//! - [`target`]: the thesis's joint sines, target recording and replay MSE (any robot).
+//! - [`step`]: step responses (`purkinje sim step`).
+//! - [`workspace`]: Algorithm 1's timing over uniform commands, bounding box, redundancy.
+
+pub mod kinematics;
+pub mod params;
+pub mod pid;
+pub mod sim;
+pub mod step;
+pub mod target;
+pub mod workspace;
+
+pub use kinematics::BallView;
+pub use params::{
+    ArmGeometry, CameraParams, DepthParams, JointParams, ParamError, SimArmParams, WanderParams,
+    WarmupParams,
+};
+pub use pid::{AffettoPid, PidGains};
+pub use sim::SimArm;

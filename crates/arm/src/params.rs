@@ -1,0 +1,469 @@
+//! Every parameter of the simulated arm, with units and defaults.
+//!
+//! [`SimArmParams`] gathers the per-joint pneumatics ([`JointParams`]), the disturbances that
+//! make the arm imprecise ([`WanderParams`], [`WarmupParams`]), the arm's geometry
+//! ([`ArmGeometry`]), the camera ([`CameraParams`]) and its depth channel ([`DepthParams`]).
+//! All are plain pub-field structs with `Default`; [`SimArmParams::validate`] checks them once.
+
+use purkinje_core::N_JOINTS;
+use serde::{Deserialize, Serialize};
+
+use crate::pid::{AFFETTO_ARM_GAINS, AFFETTO_STIFFNESS_KPA, PidGains};
+
+/// A parameter that cannot drive a simulator.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// A value that must be finite and > 0 is not.
+    #[error("{field} must be finite and > 0, got {value}")]
+    NotPositive {
+        /// Which parameter.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A value that must be finite and ≥ 0 is not.
+    #[error("{field} must be finite and >= 0, got {value}")]
+    Negative {
+        /// Which parameter.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A value outside its allowed interval.
+    #[error("{field} must be within {min}..={max}, got {value}")]
+    OutOfRange {
+        /// Which parameter.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// Lowest allowed value.
+        min: f64,
+        /// Highest allowed value.
+        max: f64,
+    },
+    /// The plant must take at least one fine step per tick.
+    #[error("substeps_per_tick must be at least 1, got {value}")]
+    NoSubsteps {
+        /// The value given.
+        value: u32,
+    },
+    /// Static friction must be at least the sliding friction.
+    #[error(
+        "joint J{joint}: static friction {static_kpa} kPa is below sliding friction {sliding_kpa} kPa"
+    )]
+    FrictionOrder {
+        /// Joint, 1-based.
+        joint: usize,
+        /// Static friction given, kPa.
+        static_kpa: f64,
+        /// Sliding friction given, kPa.
+        sliding_kpa: f64,
+    },
+}
+
+/// The pneumatic joint: pressures, friction, load, speed limit.
+///
+/// Forces are expressed in kPa of chamber-pressure difference (what the valves can produce),
+/// so friction and gravity read directly against the PID's output.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JointParams {
+    /// Time constant of the chamber pressure following its (delayed) valve command, in s
+    /// (default 0.12–0.18 depending on the joint). Larger: more lag, more overshoot.
+    pub pressure_tau_s: f64,
+    /// Acceleration per kPa of net driving pressure while sliding, in %/s² per kPa.
+    pub drive_gain: f64,
+    /// Viscous damping while sliding, in 1/s (implicit, so any value is stable).
+    /// `drive_gain / damping` is the terminal speed per kPa.
+    pub damping_per_s: f64,
+    /// Static friction: net pressure needed to break a stuck joint loose, in kPa.
+    pub static_friction_kpa: f64,
+    /// Sliding (Coulomb) friction, in kPa (≤ static friction; the gap gives stick-slip).
+    pub sliding_friction_kpa: f64,
+    /// Gravity load at its worst posture, in kPa (its posture dependence is in
+    /// [`crate::SimArm`]'s documentation).
+    pub gravity_kpa: f64,
+    /// Passive stiffness of the antagonistic muscles toward mid-range, in kPa per % away from
+    /// 50 %, at the nominal pressure sum 800 kPa (scales with the pressure sum).
+    pub passive_stiffness_kpa_per_pct: f64,
+    /// Speed limit, in %/s.
+    pub max_speed_pct_s: f64,
+}
+
+impl JointParams {
+    /// The default parameters of joint `index` (0 = J1 … 3 = J4).
+    pub fn affetto(index: usize) -> Self {
+        // columns: tau, gain, damping, static, sliding, gravity, max speed
+        const TABLE: [[f64; 7]; N_JOINTS] = [
+            [0.15, 9.6, 20.0, 40.0, 26.0, 18.0, 150.0],
+            [0.18, 14.0, 20.0, 24.0, 15.0, 10.0, 120.0],
+            [0.12, 14.0, 20.0, 28.0, 18.0, 4.0, 150.0],
+            [0.13, 15.0, 20.0, 27.0, 17.0, 8.0, 150.0],
+        ];
+        let r = TABLE[index.min(N_JOINTS - 1)];
+        Self {
+            pressure_tau_s: r[0],
+            drive_gain: r[1],
+            damping_per_s: r[2],
+            static_friction_kpa: r[3],
+            sliding_friction_kpa: r[4],
+            gravity_kpa: r[5],
+            passive_stiffness_kpa_per_pct: 0.2,
+            max_speed_pct_s: r[6],
+        }
+    }
+}
+
+impl Default for JointParams {
+    fn default() -> Self {
+        Self::affetto(1)
+    }
+}
+
+/// Loop-to-loop variability: the sliding drive gain wanders slowly (an Ornstein–Uhlenbeck
+/// process per joint). It acts only while a joint slides, so settled joints are untouched.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WanderParams {
+    /// Standard deviation of the relative gain change (default 0.12 = ±12 %). 0 disables it.
+    pub sigma: f64,
+    /// Correlation time of the wandering, in s (default 1).
+    pub tau_s: f64,
+}
+
+impl Default for WanderParams {
+    fn default() -> Self {
+        Self { sigma: 0.12, tau_s: 1.0 }
+    }
+}
+
+/// The warm-up effect (§4.7): a joint at rest grows "cold" — more friction and damping — and
+/// warms up again with the distance it travels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WarmupParams {
+    /// Relative friction increase when fully cold (default 0.5 = +50 %).
+    pub friction_gain: f64,
+    /// Relative damping increase when fully cold (default 0.6 = +60 %).
+    pub damping_gain: f64,
+    /// Time constant of cooling down, in s (default 120).
+    pub cool_tau_s: f64,
+    /// Travel that warms a joint up by a factor e, in % of range (default 600).
+    pub warm_travel_pct: f64,
+    /// How cold the arm starts, 0 (warm) to 1 (cold); default 0.5.
+    pub initial_cold: f64,
+}
+
+impl Default for WarmupParams {
+    fn default() -> Self {
+        Self {
+            friction_gain: 0.5,
+            damping_gain: 0.6,
+            cool_tau_s: 120.0,
+            warm_travel_pct: 600.0,
+            initial_cold: 0.5,
+        }
+    }
+}
+
+/// Geometry of the child-sized 4-DoF arm and how % of range maps to angles.
+///
+/// Robot frame (metres): x to the camera's right (the robot's left), y up, z toward the
+/// camera. The arm hangs along −y at zero angles. J1 abducts (rotation about z), J2 flexes
+/// the shoulder forward (about x), J3 rotates the upper arm about its own axis, J4 bends the
+/// elbow forward.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmGeometry {
+    /// Shoulder to elbow, in m (default 0.16).
+    pub upper_arm_m: f64,
+    /// Elbow to ball centre, in m (default 0.19).
+    pub forearm_m: f64,
+    /// Joint angle at 0 % of range, per joint, in degrees.
+    pub angle_at_0_deg: [f64; N_JOINTS],
+    /// Joint angle at 100 % of range, per joint, in degrees.
+    pub angle_at_100_deg: [f64; N_JOINTS],
+    /// Shoulder position in the camera's frame (x right, y up, z toward the camera), in m.
+    pub shoulder_m: [f64; 3],
+}
+
+impl Default for ArmGeometry {
+    fn default() -> Self {
+        Self {
+            upper_arm_m: 0.16,
+            forearm_m: 0.19,
+            angle_at_0_deg: [5.0, -12.0, -30.0, 0.0],
+            angle_at_100_deg: [36.0, 32.0, 30.0, 56.0],
+            shoulder_m: [-0.07, 0.22, 0.0],
+        }
+    }
+}
+
+/// The pinhole camera (RealSense D435i colour stream) about 1.5 m in front of the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraParams {
+    /// Image width, in px (default 640).
+    pub width_px: u32,
+    /// Image height, in px (default 480).
+    pub height_px: u32,
+    /// Focal length, in px (default 1724: 1 px ≈ 0.087 cm at 1.5 m).
+    pub focal_px: f64,
+    /// Principal point x, in px (default 320).
+    pub cx_px: f64,
+    /// Principal point y, in px (default 240).
+    pub cy_px: f64,
+    /// Distance from the camera to the robot's shoulder plane, in m (default 1.5).
+    pub distance_m: f64,
+    /// Standard deviation of the detected centre, per axis, in px (default 0.8).
+    pub pixel_noise_px: f64,
+    /// Probability that a frame loses the ball, per tick (default 0.01).
+    pub lost_prob: f64,
+    /// Radius of the table-tennis ball, in mm (default 20).
+    pub ball_radius_mm: f64,
+}
+
+impl Default for CameraParams {
+    fn default() -> Self {
+        Self {
+            width_px: 640,
+            height_px: 480,
+            focal_px: 1724.0,
+            cx_px: 320.0,
+            cy_px: 240.0,
+            distance_m: 1.5,
+            pixel_noise_px: 0.8,
+            lost_prob: 0.01,
+            ball_radius_mm: 20.0,
+        }
+    }
+}
+
+/// The depth channel failing as Appendix .3 describes: many zero holes in the window around
+/// the ball centre (filled by the mean of the non-zero values of a 5×5 window), and
+/// occasional physically impossible jumps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DepthParams {
+    /// Whether observations carry a depth value at all (default true).
+    pub enabled: bool,
+    /// Probability that a depth pixel is a hole (0) in an ordinary frame (default 0.45).
+    pub hole_prob: f64,
+    /// Probability that a frame is a bad one (default 0.07).
+    pub bad_frame_prob: f64,
+    /// Hole probability per pixel in a bad frame (default 0.99).
+    pub bad_frame_hole_prob: f64,
+    /// Side of the averaging window, in px (default 5).
+    pub window_px: u32,
+    /// Per-pixel depth noise, in mm (default 2).
+    pub noise_mm: f64,
+    /// Probability that a frame's depth jumps to a ghost surface (default 0.04).
+    pub jump_prob: f64,
+    /// The ghost depth bands frames jump to, in mm (default 400–450 and 950–1000, the
+    /// values the thesis saw unusually often).
+    pub ghost_bands_mm: [[f64; 2]; 2],
+}
+
+impl Default for DepthParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            hole_prob: 0.45,
+            bad_frame_prob: 0.07,
+            bad_frame_hole_prob: 0.99,
+            window_px: 5,
+            noise_mm: 2.0,
+            jump_prob: 0.04,
+            ghost_bands_mm: [[400.0, 450.0], [950.0, 1000.0]],
+        }
+    }
+}
+
+/// All parameters of [`crate::SimArm`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimArmParams {
+    /// Per-joint pneumatics, J1–J4.
+    pub joints: [JointParams; N_JOINTS],
+    /// Affetto's PID gains, J1–J4 (default: affctrllib's).
+    pub pid_gains: [PidGains; N_JOINTS],
+    /// Affetto's stiffness, in kPa (default 400).
+    pub stiffness_kpa: f64,
+    /// Fine plant steps per 30 Hz tick (default 40: 1.2 kHz, also 12 steps per 100 Hz
+    /// sensor packet). More is more accurate and slower.
+    pub substeps_per_tick: u32,
+    /// Dead time between a valve command and the chambers reacting, in s (default 1/30).
+    pub dead_time_s: f64,
+    /// Coupling: fraction of a neighbouring joint's pressure difference felt by a joint
+    /// (default 0.03).
+    pub coupling: f64,
+    /// Potentiometer noise, standard deviation in % (default 0.3).
+    pub sensor_noise_pct: f64,
+    /// Relative per-robot spread of the joint parameters, drawn once from the seed
+    /// (default 0.03). 0 gives the nominal robot.
+    pub param_jitter: f64,
+    /// Loop-to-loop variability while sliding.
+    pub wander: WanderParams,
+    /// Warm-up effect.
+    pub warmup: WarmupParams,
+    /// Arm geometry.
+    pub geometry: ArmGeometry,
+    /// Camera.
+    pub camera: CameraParams,
+    /// Depth channel.
+    pub depth: DepthParams,
+}
+
+impl Default for SimArmParams {
+    fn default() -> Self {
+        Self {
+            joints: [0, 1, 2, 3].map(JointParams::affetto),
+            pid_gains: AFFETTO_ARM_GAINS,
+            stiffness_kpa: AFFETTO_STIFFNESS_KPA,
+            substeps_per_tick: 40,
+            dead_time_s: 1.0 / 30.0,
+            coupling: 0.03,
+            sensor_noise_pct: 0.3,
+            param_jitter: 0.03,
+            wander: WanderParams::default(),
+            warmup: WarmupParams::default(),
+            geometry: ArmGeometry::default(),
+            camera: CameraParams::default(),
+            depth: DepthParams::default(),
+        }
+    }
+}
+
+fn positive(field: &'static str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::NotPositive { field, value })
+    }
+}
+
+fn non_negative(field: &'static str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::Negative { field, value })
+    }
+}
+
+fn within(field: &'static str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ParamError::OutOfRange { field, value, min, max })
+    }
+}
+
+impl SimArmParams {
+    /// Checks every parameter; the first violation is returned.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        for (i, j) in self.joints.iter().enumerate() {
+            positive("joints.pressure_tau_s", j.pressure_tau_s)?;
+            positive("joints.drive_gain", j.drive_gain)?;
+            non_negative("joints.damping_per_s", j.damping_per_s)?;
+            non_negative("joints.static_friction_kpa", j.static_friction_kpa)?;
+            non_negative("joints.sliding_friction_kpa", j.sliding_friction_kpa)?;
+            if j.static_friction_kpa < j.sliding_friction_kpa {
+                return Err(ParamError::FrictionOrder {
+                    joint: i + 1,
+                    static_kpa: j.static_friction_kpa,
+                    sliding_kpa: j.sliding_friction_kpa,
+                });
+            }
+            non_negative("joints.gravity_kpa", j.gravity_kpa)?;
+            non_negative("joints.passive_stiffness_kpa_per_pct", j.passive_stiffness_kpa_per_pct)?;
+            positive("joints.max_speed_pct_s", j.max_speed_pct_s)?;
+        }
+        for g in &self.pid_gains {
+            non_negative("pid_gains.kp", g.kp)?;
+            non_negative("pid_gains.kd", g.kd)?;
+            non_negative("pid_gains.ki", g.ki)?;
+        }
+        within("stiffness_kpa", self.stiffness_kpa, 0.0, 600.0)?;
+        if self.substeps_per_tick == 0 {
+            return Err(ParamError::NoSubsteps { value: 0 });
+        }
+        within("dead_time_s", self.dead_time_s, 0.0, 1.0)?;
+        within("coupling", self.coupling, 0.0, 0.5)?;
+        non_negative("sensor_noise_pct", self.sensor_noise_pct)?;
+        within("param_jitter", self.param_jitter, 0.0, 0.5)?;
+        within("wander.sigma", self.wander.sigma, 0.0, 2.0)?;
+        positive("wander.tau_s", self.wander.tau_s)?;
+        non_negative("warmup.friction_gain", self.warmup.friction_gain)?;
+        non_negative("warmup.damping_gain", self.warmup.damping_gain)?;
+        positive("warmup.cool_tau_s", self.warmup.cool_tau_s)?;
+        positive("warmup.warm_travel_pct", self.warmup.warm_travel_pct)?;
+        within("warmup.initial_cold", self.warmup.initial_cold, 0.0, 1.0)?;
+        let g = &self.geometry;
+        positive("geometry.upper_arm_m", g.upper_arm_m)?;
+        positive("geometry.forearm_m", g.forearm_m)?;
+        for k in 0..N_JOINTS {
+            within("geometry.angle_at_0_deg", g.angle_at_0_deg[k], -360.0, 360.0)?;
+            within("geometry.angle_at_100_deg", g.angle_at_100_deg[k], -360.0, 360.0)?;
+        }
+        for v in g.shoulder_m {
+            within("geometry.shoulder_m", v, -10.0, 10.0)?;
+        }
+        let c = &self.camera;
+        positive("camera.width_px", f64::from(c.width_px))?;
+        positive("camera.height_px", f64::from(c.height_px))?;
+        positive("camera.focal_px", c.focal_px)?;
+        within("camera.cx_px", c.cx_px, 0.0, f64::from(c.width_px))?;
+        within("camera.cy_px", c.cy_px, 0.0, f64::from(c.height_px))?;
+        within("camera.distance_m", c.distance_m, 0.5, 100.0)?;
+        non_negative("camera.pixel_noise_px", c.pixel_noise_px)?;
+        within("camera.lost_prob", c.lost_prob, 0.0, 1.0)?;
+        positive("camera.ball_radius_mm", c.ball_radius_mm)?;
+        let d = &self.depth;
+        within("depth.hole_prob", d.hole_prob, 0.0, 1.0)?;
+        within("depth.bad_frame_prob", d.bad_frame_prob, 0.0, 1.0)?;
+        within("depth.bad_frame_hole_prob", d.bad_frame_hole_prob, 0.0, 1.0)?;
+        within("depth.window_px", f64::from(d.window_px), 1.0, 31.0)?;
+        non_negative("depth.noise_mm", d.noise_mm)?;
+        within("depth.jump_prob", d.jump_prob, 0.0, 1.0)?;
+        for band in d.ghost_bands_mm {
+            non_negative("depth.ghost_bands_mm", band[0])?;
+            within("depth.ghost_bands_mm", band[1], band[0], 1e6)?;
+        }
+        Ok(())
+    }
+
+    /// Duration of one fine plant step, in s.
+    pub fn plant_dt_s(&self) -> f64 {
+        purkinje_core::units::TICK_S / f64::from(self.substeps_per_tick.max(1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        SimArmParams::default().validate().unwrap();
+    }
+
+    #[test]
+    fn each_rule_rejects() {
+        let p = SimArmParams { substeps_per_tick: 0, ..SimArmParams::default() };
+        assert!(matches!(p.validate(), Err(ParamError::NoSubsteps { value: 0 })));
+        let mut p = SimArmParams::default();
+        p.joints[2].static_friction_kpa = 1.0;
+        assert!(matches!(p.validate(), Err(ParamError::FrictionOrder { joint: 3, .. })));
+        let mut p = SimArmParams::default();
+        p.joints[0].pressure_tau_s = f64::NAN;
+        assert!(matches!(p.validate(), Err(ParamError::NotPositive { .. })));
+        let mut p = SimArmParams::default();
+        p.camera.lost_prob = 1.5;
+        assert!(matches!(
+            p.validate(),
+            Err(ParamError::OutOfRange { field: "camera.lost_prob", .. })
+        ));
+        let p = SimArmParams { sensor_noise_pct: -0.1, ..SimArmParams::default() };
+        assert!(matches!(p.validate(), Err(ParamError::Negative { .. })));
+    }
+}
