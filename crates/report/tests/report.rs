@@ -465,3 +465,96 @@ mod document {
         assert!(!html.contains("<script>"));
     }
 }
+
+mod figures {
+    use super::*;
+    use purkinje_core::Joints;
+    use purkinje_report::figures;
+    use purkinje_report::thesis::ConditionCurves;
+
+    fn conds() -> Vec<ConditionCurves> {
+        vec![
+            ConditionCurves {
+                name: "reBASICS, both".into(),
+                mse_per_step: vec![vec![2500.0, 1500.0, 1200.0], vec![2500.0, 1400.0]],
+            },
+            ConditionCurves { name: "ESN, both".into(), mse_per_step: vec![vec![2500.0, 2400.0]] },
+        ]
+    }
+
+    /// The figure's files exist under dir/plots and its paths are relative to dir.
+    fn check_figure(dir: &Path, f: &Figure) {
+        assert!(f.image.starts_with("plots/") && f.image.ends_with(".png"), "{}", f.image);
+        assert!(dir.join(&f.image).is_file());
+        let svg = f.svg.as_deref().expect("svg twin");
+        assert!(dir.join(svg).is_file());
+        assert!(!f.caption.is_empty());
+    }
+
+    #[test]
+    fn every_figure_renders_from_plain_data() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let d = dir.path();
+        let target = circle(12, 300.0, 200.0, 50.0);
+        let movement: Vec<Pixel> =
+            (0..5).flat_map(|k| circle(12, 300.0 + k as f64, 205.0, 48.0)).collect();
+        let angles: Vec<Joints> = (0..60)
+            .map(|t| Joints([50.0 + (t as f64 / 5.0).sin() * 20.0, 40.0, 60.0, 50.0]))
+            .collect();
+        let feats = Matrix::from_vec(60, 3, (0..180).map(|i| (i as f64 / 7.0).sin()).collect())
+            .expect("60 × 3");
+        let figs = [
+            figures::mse_per_step(d, &conds(), Some(&[2500.0, 2450.0, 2440.0])).expect("mse"),
+            figures::best_rmse(d, &conds()).expect("rmse"),
+            figures::trajectory_vs_target(d, "mlp_only", "MLP alone", &movement[..12], &target)
+                .expect("trajectory"),
+            figures::loops(d, "best_loops", "Best step", &target, &movement, 12).expect("loops"),
+            figures::loop_mean_std(d, "loop_mean", "Mean", &target, &movement, 12, true)
+                .expect("mean ± std"),
+            figures::commanded_angles(d, "angles", "Angles", &[("MLP".into(), angles.clone())])
+                .expect("angles"),
+            figures::mafd_per_joint(
+                d,
+                "mafd",
+                "MAFD",
+                &[("MLP".into(), vec![[0.1, 0.2, 0.3, 0.4]; 3])],
+            )
+            .expect("mafd"),
+            figures::reservoir_outputs(d, "outputs", "reBASICS", &feats, 80).expect("outputs"),
+        ];
+        for f in &figs {
+            check_figure(d, f);
+        }
+        // a report made of them renders
+        let mut r = Report::new("figures");
+        for f in figs {
+            r.section("f").figure(f);
+        }
+        r.write(d).expect("report");
+    }
+
+    #[test]
+    fn figure_errors_are_clean() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let d = dir.path();
+        let target = circle(12, 0.0, 0.0, 5.0);
+        // 13 points are not whole loops of 12
+        assert!(matches!(
+            figures::loops(d, "x", "x", &target, &circle(13, 0.0, 0.0, 5.0), 12),
+            Err(PlotError::Length { .. })
+        ));
+        // one loop without the first leaves nothing
+        assert!(matches!(
+            figures::loop_mean_std(d, "y", "y", &target, &target, 12, true),
+            Err(PlotError::Metrics(_))
+        ));
+        // a condition with no finite MSE has nothing to show
+        let nan = [ConditionCurves { name: "n".into(), mse_per_step: vec![vec![f64::NAN]] }];
+        assert!(matches!(figures::best_rmse(d, &nan), Err(PlotError::NoData { .. })));
+        let bad = Matrix { rows: 3, cols: 2, data: vec![0.0; 5] };
+        assert!(matches!(
+            figures::reservoir_outputs(d, "z", "z", &bad, 10),
+            Err(PlotError::Length { .. })
+        ));
+    }
+}

@@ -77,6 +77,9 @@ pub enum PlotError {
         /// The encoder's message.
         message: String,
     },
+    /// A statistic the figure shows could not be computed (e.g. too few loops).
+    #[error(transparent)]
+    Metrics(#[from] purkinje_analysis::metrics::MetricsError),
     /// Writing a file failed.
     #[error(transparent)]
     Io(#[from] IoError),
