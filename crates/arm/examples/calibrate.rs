@@ -35,7 +35,7 @@ fn main() {
     if all || section == "step" {
         for j in 1..=4 {
             let mut arm = arm_for(seed);
-            arm.hold(Joints::home(), 300).ok();
+            arm.hold(Joints::home(), env("PREHOLD", 300.0) as u64).ok();
             let r = step_response(&mut arm, &StepConfig { joint: j, ..StepConfig::default() })
                 .expect("step");
             println!(
@@ -46,6 +46,14 @@ fn main() {
                 r.final_error_pct,
                 r.final_error_observed_pct
             );
+            if env("TRACE", 0.0) as usize == j {
+                for x in &r.trace {
+                    println!(
+                        "  {:.3} q {:.2} v {:.2} pa {:.0} pb {:.0}",
+                        x.t_s, x.true_pct, x.velocity_pct_s, x.pa_kpa, x.pb_kpa
+                    );
+                }
+            }
         }
     }
     if all || section == "hyst" {

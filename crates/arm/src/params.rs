@@ -96,7 +96,7 @@ impl JointParams {
         // columns: tau, gain, damping, static, sliding, gravity, max speed
         const TABLE: [[f64; 7]; N_JOINTS] = [
             [0.15, 9.6, 20.0, 40.0, 26.0, 18.0, 150.0],
-            [0.18, 14.0, 20.0, 24.0, 15.0, 10.0, 120.0],
+            [0.16, 14.0, 20.0, 27.0, 15.0, 10.0, 120.0],
             [0.12, 14.0, 20.0, 28.0, 18.0, 4.0, 150.0],
             [0.13, 15.0, 20.0, 27.0, 17.0, 8.0, 150.0],
         ];
@@ -125,7 +125,7 @@ impl Default for JointParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WanderParams {
-    /// Standard deviation of the relative gain change (default 0.12 = ±12 %). 0 disables it.
+    /// Standard deviation of the relative gain change (default 0.15 = ±15 %). 0 disables it.
     pub sigma: f64,
     /// Correlation time of the wandering, in s (default 1).
     pub tau_s: f64,
@@ -133,7 +133,7 @@ pub struct WanderParams {
 
 impl Default for WanderParams {
     fn default() -> Self {
-        Self { sigma: 0.12, tau_s: 1.0 }
+        Self { sigma: 0.15, tau_s: 1.0 }
     }
 }
 
@@ -142,26 +142,26 @@ impl Default for WanderParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WarmupParams {
-    /// Relative friction increase when fully cold (default 0.5 = +50 %).
+    /// Relative friction increase when fully cold (default 0.8 = +80 %).
     pub friction_gain: f64,
-    /// Relative damping increase when fully cold (default 0.6 = +60 %).
+    /// Relative damping increase when fully cold (default 0.8 = +80 %).
     pub damping_gain: f64,
     /// Time constant of cooling down, in s (default 120).
     pub cool_tau_s: f64,
     /// Travel that warms a joint up by a factor e, in % of range (default 600).
     pub warm_travel_pct: f64,
-    /// How cold the arm starts, 0 (warm) to 1 (cold); default 0.5.
+    /// How cold the arm starts, 0 (warm) to 1 (cold); default 0.3.
     pub initial_cold: f64,
 }
 
 impl Default for WarmupParams {
     fn default() -> Self {
         Self {
-            friction_gain: 0.5,
-            damping_gain: 0.6,
+            friction_gain: 0.8,
+            damping_gain: 0.8,
             cool_tau_s: 120.0,
             warm_travel_pct: 600.0,
-            initial_cold: 0.5,
+            initial_cold: 0.3,
         }
     }
 }
