@@ -15,7 +15,7 @@
 //! | [`commanded_angles`] | Fig. 5.20 |
 //! | [`mafd_per_joint`] | Fig. 5.18 |
 //! | [`reservoir_outputs`] | Fig. 5.11/5.12 |
-//! | [`spectrum`] | Fig. 5.14/5.15 |
+//! | [`spectrum`], [`spectrum_bands`] | Fig. 5.14/5.15 |
 //!
 //! [`Report`]: crate::doc::Report
 
@@ -338,6 +338,52 @@ pub fn spectrum(dir: &Path, file: &str, plot_spec: &SpectrumPlot) -> Result<Figu
             plot_spec.title
         ),
     ))
+}
+
+/// The Fig. 5.14/5.15 bars from a band summary given as plain arrays (the shape of
+/// `purkinje_analysis::spectrum::SpectrumSummary`): `band_edges_hz` (bands + 1 edges; each bar
+/// is labelled with its band's lower edge), the cumulative magnitude per band, and per band the
+/// share of phases in each of K equal phase bins starting at −180°.
+pub fn spectrum_bands<R: AsRef<[f64]>>(
+    dir: &Path,
+    file: &str,
+    title: &str,
+    band_edges_hz: &[f64],
+    cumulative_magnitude: &[f64],
+    phase_share: &[R],
+) -> Result<Figure, PlotError> {
+    let bands = cumulative_magnitude.len();
+    if band_edges_hz.len() != bands + 1 {
+        return Err(PlotError::Length {
+            plot: "spectrum plot",
+            what: "band edges".into(),
+            found: band_edges_hz.len(),
+            expected: bands + 1,
+        });
+    }
+    let share = Matrix::from_rows(phase_share).ok_or_else(|| PlotError::Length {
+        plot: "spectrum plot",
+        what: "phase-share rows (unequal lengths)".into(),
+        found: phase_share.iter().map(|r| r.as_ref().len()).min().unwrap_or(0),
+        expected: phase_share.iter().map(|r| r.as_ref().len()).max().unwrap_or(0),
+    })?;
+    let k = share.cols.max(1);
+    let width = 360.0 / k as f64;
+    let phase_bins = (0..share.cols)
+        .map(|b| {
+            let lo = -180.0 + b as f64 * width;
+            format!("{lo:.0}° … {:.0}°", lo + width)
+        })
+        .collect();
+    let spec = SpectrumPlot {
+        title: title.into(),
+        y_label: "cumulative magnitude".into(),
+        frequencies_hz: band_edges_hz[..bands].to_vec(),
+        magnitude: cumulative_magnitude.to_vec(),
+        phase_share: share,
+        phase_bins,
+    };
+    spectrum(dir, file, &spec)
 }
 
 #[cfg(test)]

@@ -521,6 +521,15 @@ mod figures {
             )
             .expect("mafd"),
             figures::reservoir_outputs(d, "outputs", "reBASICS", &feats, 80).expect("outputs"),
+            figures::spectrum_bands(
+                d,
+                "fft",
+                "reBASICS 1",
+                &[0.0, 0.1, 0.2, 1.0],
+                &[30.0, 5.0, 2.0],
+                &[[0.5, 0.5, 0.0, 0.0], [0.25; 4], [0.0; 4]],
+            )
+            .expect("spectrum"),
         ];
         for f in &figs {
             check_figure(d, f);
@@ -551,6 +560,10 @@ mod figures {
         // a condition with no finite MSE has nothing to show
         let nan = [ConditionCurves { name: "n".into(), mse_per_step: vec![vec![f64::NAN]] }];
         assert!(matches!(figures::best_rmse(d, &nan), Err(PlotError::NoData { .. })));
+        assert!(matches!(
+            figures::spectrum_bands(d, "s", "s", &[0.0, 1.0], &[1.0, 2.0], &[[1.0], [1.0]]),
+            Err(PlotError::Length { .. })
+        ));
         let bad = Matrix { rows: 3, cols: 2, data: vec![0.0; 5] };
         assert!(matches!(
             figures::reservoir_outputs(d, "z", "z", &bad, 10),
