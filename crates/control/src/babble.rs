@@ -242,7 +242,7 @@ pub fn babble<R: Robot + ?Sized>(
         BabbleMode::Uniform | BabbleMode::Step => {
             let mut command = Joints::home();
             for i in 0..total {
-                if i > 0 && timing.rest_every > 0 && i as u64 % timing.rest_every == 0 {
+                if i > 0 && timing.rest_every > 0 && (i as u64).is_multiple_of(timing.rest_every) {
                     robot.home(timing.rest_ticks.max(1))?;
                 }
                 for j in 0..N_JOINTS {

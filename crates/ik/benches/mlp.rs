@@ -17,7 +17,7 @@ fn data(n: usize) -> (Matrix, Matrix) {
         xs.extend([x, y]);
         ys.extend([x / 5.0, y / 5.0, (x / 100.0).sin() * 40.0 + 50.0, 50.0]);
     }
-    (Matrix::from_vec(n, 2, xs).unwrap(), Matrix::from_vec(n, 4, ys).unwrap())
+    (Matrix::from_vec(n, 2, xs).expect("shape"), Matrix::from_vec(n, 4, ys).expect("shape"))
 }
 
 fn forward(c: &mut Criterion) {

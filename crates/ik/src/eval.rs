@@ -82,7 +82,7 @@ pub fn static_reaching<R: Robot + ?Sized>(
     let mut pairs = Vec::with_capacity(targets.len());
     let mut prev_pixel = targets.first().copied().unwrap_or_default();
     for (i, &target) in targets.iter().enumerate() {
-        if i > 0 && timing.rest_every > 0 && i as u64 % timing.rest_every == 0 {
+        if i > 0 && timing.rest_every > 0 && (i as u64).is_multiple_of(timing.rest_every) {
             robot.home(timing.rest_ticks.max(1))?;
         }
         let ctx = IkContext { prev_joints: robot.last_command(), prev_pixel };

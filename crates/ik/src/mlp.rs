@@ -458,7 +458,7 @@ mod tests {
         let analytic = bp.grad.clone();
         let h = 1e-6;
         let n = mlp.n_params();
-        for i in 0..n {
+        for (i, &exact) in analytic.iter().enumerate().take(n) {
             let orig = *mlp.params_mut().nth(i).unwrap();
             *mlp.params_mut().nth(i).unwrap() = orig + h;
             let up = batch_loss(&mlp, &xs, &ys);
@@ -466,11 +466,10 @@ mod tests {
             let down = batch_loss(&mlp, &xs, &ys);
             *mlp.params_mut().nth(i).unwrap() = orig;
             let numeric = (up - down) / (2.0 * h);
-            let tol = 1e-6 + 1e-4 * numeric.abs().max(analytic[i].abs());
+            let tol = 1e-6 + 1e-4 * numeric.abs().max(exact.abs());
             assert!(
-                (numeric - analytic[i]).abs() < tol,
-                "{config:?} param {i}: analytic {} vs numeric {numeric}",
-                analytic[i]
+                (numeric - exact).abs() < tol,
+                "{config:?} param {i}: analytic {exact} vs numeric {numeric}"
             );
         }
     }

@@ -30,7 +30,7 @@ fn smooth_data(n: usize, seed: u64, noise: f64) -> (Matrix, Matrix) {
             smooth(x, y).iter().map(|v| v + noise * r.random_range(-1.0..1.0)).collect::<Vec<_>>(),
         );
     }
-    (Matrix::from_rows(&xs).unwrap(), Matrix::from_rows(&ys).unwrap())
+    (Matrix::from_rows(&xs).expect("shape"), Matrix::from_rows(&ys).expect("shape"))
 }
 
 #[test]
