@@ -119,13 +119,22 @@ impl HsvRange {
             return false;
         }
         let min = r.min(g).min(b);
-        let s = saturation(u32::from(v), u32::from(min));
-        if s < u32::from(self.low.s) || s > u32::from(self.high.s) {
+        // S = floor((510·Δ + V) / 2V) without the division: S ≥ lo ⇔ 510·Δ + V ≥ 2V·lo and
+        // S ≤ hi ⇔ 510·Δ + V < 2V·(hi + 1) (V > 0 here unless the range admits V = 0).
+        let (v32, num) = (u32::from(v), 510 * u32::from(v - min) + u32::from(v));
+        if v == 0 {
+            if self.low.s > 0 {
+                return false;
+            }
+        } else if num < 2 * v32 * u32::from(self.low.s)
+            || num >= 2 * v32 * (u32::from(self.high.s) + 1)
+        {
             return false;
         }
+        let s = saturation(v32, u32::from(min)) as u8;
         self.contains(Hsv {
             h: hue(i32::from(r), i32::from(g), i32::from(b), i32::from(v), i32::from(v - min)),
-            s: s as u8,
+            s,
             v,
         })
     }

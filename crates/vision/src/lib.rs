@@ -14,7 +14,8 @@
 //! - [`SceneConfig`] → [`Scene`]: a synthetic 640 × 480 camera that renders the ball
 //!   (shading, a sun-whitened side, occlusion) over clutter and noise, with a depth image
 //!   full of zero holes; [`CameraRobot`] puts it in the loop of a simulated robot, which then
-//!   observes the ball by rendering and tracking instead of by projection.
+//!   observes the ball by rendering and tracking instead of by projection;
+//!   [`CameraRobot::sim`] does it for the simulated arm ([`sim_arm`]).
 
 pub mod blur;
 pub mod camera_robot;
@@ -25,6 +26,7 @@ pub mod frames;
 pub mod hsv;
 pub mod mec;
 pub mod morph;
+pub mod sim_arm;
 pub mod synth;
 pub mod tracker;
 

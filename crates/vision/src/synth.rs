@@ -174,6 +174,25 @@ impl SceneConfig {
     }
 }
 
+/// A ball at a random place of the image (fully inside, 5 px from the edges) and a random
+/// depth in `depth_mm` (its radius that of a table-tennis ball there).
+pub fn random_view<R: Rng + ?Sized>(
+    config: &SceneConfig,
+    depth_mm: std::ops::Range<f64>,
+    rng: &mut R,
+) -> BallView {
+    let depth_mm = rng.random_range(depth_mm);
+    let radius_px = config.ball_radius_px(depth_mm);
+    let m = radius_px + 5.0;
+    let mut span = |len: u32| {
+        let hi = f64::from(len) - m;
+        if hi > m { rng.random_range(m..hi) } else { f64::from(len) / 2.0 }
+    };
+    let x = span(config.width);
+    let y = span(config.height);
+    BallView { pixel: Pixel::new(x, y), radius_px, depth_mm }
+}
+
 /// Unit vector in image coordinates (y down) for an angle counter-clockwise from "right".
 fn direction(deg: f64) -> (f64, f64) {
     let a = deg.to_radians();
