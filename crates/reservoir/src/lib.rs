@@ -1,1 +1,34 @@
-//! purkinje-reservoir: see the crate description; modules are added by their issue.
+//! # purkinje-reservoir — reservoir ensembles as the thesis built them, fast
+//!
+//! Brief overview:
+//!
+//! - [`config`]: [`EsnEnsembleConfig`], [`RebasicsConfig`], [`KawaiRebasicsConfig`] and the
+//!   tagged [`ReservoirConfig`] over them (defaults = thesis Table 3.1), validated with one
+//!   typed [`ConfigError`] per rule.
+//! - [`module`]: one Simple-ESN module, eq. 2.1
+//!   `x(t) = (1 − α) x(t−1) + α tanh(W_in [1; u(t)] + W x(t−1))`, W rescaled to spectral
+//!   radius g by an exact eigenvalue solve ([`eigen`]).
+//! - [`esn`]: the [`EsnEnsemble`] (M modules driven by the normalised trajectory, 8 warm-up
+//!   steps discarded) and [`InputScaling`].
+//! - [`rebasics`]: [`Rebasics`] — pulse-driven modules redrawn until their readout varies,
+//!   in the thesis's flavour or Kawai et al. 2023's rate-model flavour, cached on disk.
+//!
+//! Module k of every ensemble draws from its own stream,
+//! `purkinje_core::seed::derive_seed(master, "<kind>.module", k)`, so adding modules never
+//! changes existing ones, and ensembles are built in parallel across modules (rayon) with
+//! bit-identical results for any thread count.
+
+pub mod config;
+pub mod eigen;
+pub mod error;
+pub mod esn;
+pub mod module;
+pub mod rebasics;
+
+pub use config::{
+    ConfigError, EsnEnsembleConfig, KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig,
+};
+pub use error::ReservoirError;
+pub use esn::{EsnEnsemble, InputScaling};
+pub use module::EsnModule;
+pub use rebasics::{Rebasics, RebasicsSpec};

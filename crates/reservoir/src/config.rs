@@ -1,0 +1,445 @@
+//! Hyperparameters of the three reservoir kinds, defaults = the thesis's Table 3.1 (and, for
+//! Kawai's original reBASICS, Kawai et al. 2023 as the thesis's §2.8 describes it).
+//!
+//! Every config is a plain `pub`-field struct with `Default`, serde with unknown fields
+//! refused, and a `validate()` that returns one typed [`ConfigError`] per rule.
+
+use serde::{Deserialize, Serialize};
+
+/// Why a reservoir config is invalid: one variant per rule, carrying the offending value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// `modules` must be at least 1.
+    #[error("modules = {0}: an ensemble needs at least 1 module")]
+    Modules(usize),
+    /// `neurons` must be at least 1.
+    #[error("neurons = {0}: a module needs at least 1 neuron")]
+    Neurons(usize),
+    /// `connectivity` (p) must lie in (0, 1].
+    #[error("connectivity p = {0}: must lie in (0, 1]")]
+    Connectivity(f64),
+    /// `spectral_radius` (g) must be finite and > 0.
+    #[error("spectral radius g = {0}: must be finite and > 0")]
+    SpectralRadius(f64),
+    /// `leak` (α) must lie in (0, 1].
+    #[error("leak rate alpha = {0}: must lie in (0, 1]")]
+    Leak(f64),
+    /// `inputs` (D) must be at least 1.
+    #[error("inputs = {0}: the ESN ensemble needs at least 1 input dimension")]
+    Inputs(usize),
+    /// The used window must hold at least 2 steps.
+    #[error("used_steps = {0}: the used window needs at least 2 steps")]
+    UsedSteps(usize),
+    /// The pulse must be at least 1 step long.
+    #[error("pulse_steps = {0}: the pulse needs at least 1 step")]
+    PulseSteps(usize),
+    /// A value that must be finite is not.
+    #[error("{field} = {value}: must be finite")]
+    NotFinite {
+        /// The field's name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A value that must be ≥ 0 is negative.
+    #[error("{field} = {value}: must be >= 0")]
+    Negative {
+        /// The field's name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// `max_attempts` must be at least 1.
+    #[error("max_attempts = {0}: must be at least 1")]
+    MaxAttempts(u32),
+    /// Kawai's time constant and Euler step must be > 0 with dt ≤ τ.
+    #[error("tau_ms = {tau_ms}, dt_ms = {dt_ms}: need 0 < dt <= tau")]
+    TimeStep {
+        /// Time constant (ms).
+        tau_ms: f64,
+        /// Euler step (ms).
+        dt_ms: f64,
+    },
+}
+
+fn finite(field: &'static str, value: f64) -> Result<(), ConfigError> {
+    if value.is_finite() { Ok(()) } else { Err(ConfigError::NotFinite { field, value }) }
+}
+
+fn non_negative(field: &'static str, value: f64) -> Result<(), ConfigError> {
+    finite(field, value)?;
+    if value >= 0.0 { Ok(()) } else { Err(ConfigError::Negative { field, value }) }
+}
+
+/// The rules shared by every Simple-ESN module (eq. 2.1).
+fn check_module(n: usize, p: f64, g: f64, alpha: f64) -> Result<(), ConfigError> {
+    if n == 0 {
+        return Err(ConfigError::Neurons(n));
+    }
+    if !(p > 0.0 && p <= 1.0) {
+        return Err(ConfigError::Connectivity(p));
+    }
+    if !(g.is_finite() && g > 0.0) {
+        return Err(ConfigError::SpectralRadius(g));
+    }
+    if !(alpha > 0.0 && alpha <= 1.0) {
+        return Err(ConfigError::Leak(alpha));
+    }
+    Ok(())
+}
+
+/// The ESN ensemble (Table 3.1, left column): M leaky Simple-ESN modules driven continually by
+/// the (normalised) desired trajectory, one readout unit each.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EsnEnsembleConfig {
+    /// Number of modules M (default 80). Each contributes one feature column.
+    pub modules: usize,
+    /// Neurons per module N (default 1000). Memory is M·N² f64 (640 MB at the defaults) and
+    /// running reads all of it every step.
+    pub neurons: usize,
+    /// Leak rate α of eq. 2.1, in (0, 1] (default 0.5).
+    pub leak: f64,
+    /// Spectral radius g the recurrent weights are rescaled to (default 0.9).
+    pub spectral_radius: f64,
+    /// Connection probability p of the recurrent weights, in (0, 1] (default 1: dense).
+    pub connectivity: f64,
+    /// Input dimension D (default 2: y_d in px; 6 for `[y_d; θ]`). The input weights cover
+    /// `[1; u(t)]`, so they are N × (1 + D).
+    pub inputs: usize,
+    /// Zero-input warm-up steps run first and discarded (default 8).
+    pub warmup_steps: usize,
+}
+
+impl Default for EsnEnsembleConfig {
+    fn default() -> Self {
+        Self {
+            modules: 80,
+            neurons: 1000,
+            leak: 0.5,
+            spectral_radius: 0.9,
+            connectivity: 1.0,
+            inputs: 2,
+            warmup_steps: 8,
+        }
+    }
+}
+
+impl EsnEnsembleConfig {
+    /// Checks every rule; the first broken one is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.modules == 0 {
+            return Err(ConfigError::Modules(self.modules));
+        }
+        check_module(self.neurons, self.connectivity, self.spectral_radius, self.leak)?;
+        if self.inputs == 0 {
+            return Err(ConfigError::Inputs(self.inputs));
+        }
+        Ok(())
+    }
+}
+
+/// reBASICS as the thesis implemented it (Table 3.1, right column): M Simple-ESN modules
+/// driven by a pulse, each resampled until its readout varies enough.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RebasicsConfig {
+    /// Number of modules M (default 800).
+    pub modules: usize,
+    /// Neurons per module N (default 100).
+    pub neurons: usize,
+    /// Leak rate α of eq. 2.1, in (0, 1] (default 0.5).
+    pub leak: f64,
+    /// Spectral radius g (default 1.2: activity persists after the pulse).
+    pub spectral_radius: f64,
+    /// Connection probability p, in (0, 1] (default 1).
+    pub connectivity: f64,
+    /// Pulse amplitude (default 5).
+    pub pulse_amplitude: f64,
+    /// Pulse length in steps, from step 0 (default 26: steps 0–25).
+    pub pulse_steps: usize,
+    /// Steps discarded before the used window (default 108: steps 0–107).
+    pub discard_steps: usize,
+    /// Steps in the used window (default 600: steps 108–707, one 20 s movement at 30 Hz).
+    pub used_steps: usize,
+    /// A module whose readout's standard deviation over the used window is below this is
+    /// redrawn (default 0.05).
+    pub min_std: f64,
+    /// Candidates drawn per module before giving up with an error (default 10 000; about 1
+    /// candidate in 75 passes at the defaults).
+    pub max_attempts: u32,
+    /// Early rejection: a candidate whose state changes by at most this much (max-abs over
+    /// neurons, one step to the next) after the pulse has settled on a fixed point and is
+    /// rejected without simulating to the end (default 0 = only an exact, bit-identical fixed
+    /// point, which changes no result; a positive value is faster but approximate).
+    pub settle_tolerance: f64,
+}
+
+impl Default for RebasicsConfig {
+    fn default() -> Self {
+        Self {
+            modules: 800,
+            neurons: 100,
+            leak: 0.5,
+            spectral_radius: 1.2,
+            connectivity: 1.0,
+            pulse_amplitude: 5.0,
+            pulse_steps: 26,
+            discard_steps: 108,
+            used_steps: 600,
+            min_std: 0.05,
+            max_attempts: 10_000,
+            settle_tolerance: 0.0,
+        }
+    }
+}
+
+impl RebasicsConfig {
+    /// Checks every rule; the first broken one is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.modules == 0 {
+            return Err(ConfigError::Modules(self.modules));
+        }
+        check_module(self.neurons, self.connectivity, self.spectral_radius, self.leak)?;
+        finite("pulse_amplitude", self.pulse_amplitude)?;
+        if self.pulse_steps == 0 {
+            return Err(ConfigError::PulseSteps(self.pulse_steps));
+        }
+        if self.used_steps < 2 {
+            return Err(ConfigError::UsedSteps(self.used_steps));
+        }
+        non_negative("min_std", self.min_std)?;
+        non_negative("settle_tolerance", self.settle_tolerance)?;
+        if self.max_attempts == 0 {
+            return Err(ConfigError::MaxAttempts(self.max_attempts));
+        }
+        Ok(())
+    }
+
+    /// Total steps simulated per module (discarded + used; 708 at the defaults).
+    pub fn total_steps(&self) -> usize {
+        self.discard_steps + self.used_steps
+    }
+}
+
+/// The original reBASICS (Kawai et al. 2023): a continuous-time rate model
+/// `τ dx/dt = −x + W tanh(x) + W_in u`, integrated by forward Euler, its output sampled at the
+/// 30 Hz control rate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KawaiRebasicsConfig {
+    /// Number of modules M (default 800).
+    pub modules: usize,
+    /// Neurons per module N (default 100).
+    pub neurons: usize,
+    /// Time constant τ in ms (default 10).
+    pub tau_ms: f64,
+    /// Forward-Euler step in ms (default 2; smaller is more accurate, proportionally slower).
+    pub dt_ms: f64,
+    /// Connection probability p of the sparse recurrent weights (default 0.1).
+    pub connectivity: f64,
+    /// Gain g: recurrent weights are N(0, (g/√(pN))²), no self-connections (default 1.2).
+    pub gain: f64,
+    /// Standard deviation of the input weights (default 5).
+    pub input_std: f64,
+    /// Pulse amplitude (default 5).
+    pub pulse_amplitude: f64,
+    /// Pulse length in Euler steps (default 26 ≈ 51 ms at 2 ms per step).
+    pub pulse_steps: usize,
+    /// Samples at 30 Hz discarded before the used window (default 108, as the thesis).
+    pub discard_samples: usize,
+    /// Samples at 30 Hz in the used window (default 600).
+    pub used_samples: usize,
+    /// A module whose output's peak-to-peak over the used window is at most this is redrawn
+    /// (default 0.5).
+    pub min_peak_to_peak: f64,
+    /// Candidates drawn per module before giving up with an error (default 1000).
+    pub max_attempts: u32,
+}
+
+impl Default for KawaiRebasicsConfig {
+    fn default() -> Self {
+        Self {
+            modules: 800,
+            neurons: 100,
+            tau_ms: 10.0,
+            dt_ms: 2.0,
+            connectivity: 0.1,
+            gain: 1.2,
+            input_std: 5.0,
+            pulse_amplitude: 5.0,
+            pulse_steps: 26,
+            discard_samples: 108,
+            used_samples: 600,
+            min_peak_to_peak: 0.5,
+            max_attempts: 1000,
+        }
+    }
+}
+
+impl KawaiRebasicsConfig {
+    /// Checks every rule; the first broken one is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.modules == 0 {
+            return Err(ConfigError::Modules(self.modules));
+        }
+        if self.neurons == 0 {
+            return Err(ConfigError::Neurons(self.neurons));
+        }
+        if !(self.tau_ms.is_finite()
+            && self.dt_ms.is_finite()
+            && self.tau_ms > 0.0
+            && self.dt_ms > 0.0
+            && self.dt_ms <= self.tau_ms)
+        {
+            return Err(ConfigError::TimeStep { tau_ms: self.tau_ms, dt_ms: self.dt_ms });
+        }
+        if !(self.connectivity > 0.0 && self.connectivity <= 1.0) {
+            return Err(ConfigError::Connectivity(self.connectivity));
+        }
+        if !(self.gain.is_finite() && self.gain > 0.0) {
+            return Err(ConfigError::SpectralRadius(self.gain));
+        }
+        non_negative("input_std", self.input_std)?;
+        finite("pulse_amplitude", self.pulse_amplitude)?;
+        if self.pulse_steps == 0 {
+            return Err(ConfigError::PulseSteps(self.pulse_steps));
+        }
+        if self.used_samples < 2 {
+            return Err(ConfigError::UsedSteps(self.used_samples));
+        }
+        non_negative("min_peak_to_peak", self.min_peak_to_peak)?;
+        if self.max_attempts == 0 {
+            return Err(ConfigError::MaxAttempts(self.max_attempts));
+        }
+        Ok(())
+    }
+}
+
+/// Any reservoir kind, serde-tagged `kind = "esn" | "rebasics" | "rebasics-kawai"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind")]
+pub enum ReservoirConfig {
+    /// The ESN ensemble.
+    #[serde(rename = "esn")]
+    Esn(EsnEnsembleConfig),
+    /// reBASICS as the thesis implemented it.
+    #[serde(rename = "rebasics")]
+    Rebasics(RebasicsConfig),
+    /// Kawai's original reBASICS.
+    #[serde(rename = "rebasics-kawai")]
+    RebasicsKawai(KawaiRebasicsConfig),
+}
+
+impl Default for ReservoirConfig {
+    fn default() -> Self {
+        Self::Rebasics(RebasicsConfig::default())
+    }
+}
+
+impl ReservoirConfig {
+    /// Checks the inner config.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        match self {
+            Self::Esn(c) => c.validate(),
+            Self::Rebasics(c) => c.validate(),
+            Self::RebasicsKawai(c) => c.validate(),
+        }
+    }
+
+    /// The kind's name as serde writes it.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Esn(_) => "esn",
+            Self::Rebasics(_) => "rebasics",
+            Self::RebasicsKawai(_) => "rebasics-kawai",
+        }
+    }
+
+    /// Number of modules M (= feature columns).
+    pub fn modules(&self) -> usize {
+        match self {
+            Self::Esn(c) => c.modules,
+            Self::Rebasics(c) => c.modules,
+            Self::RebasicsKawai(c) => c.modules,
+        }
+    }
+
+    /// Neurons per module N.
+    pub fn neurons(&self) -> usize {
+        match self {
+            Self::Esn(c) => c.neurons,
+            Self::Rebasics(c) => c.neurons,
+            Self::RebasicsKawai(c) => c.neurons,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_table_3_1_and_valid() {
+        let e = EsnEnsembleConfig::default();
+        assert_eq!((e.modules, e.neurons, e.leak, e.spectral_radius), (80, 1000, 0.5, 0.9));
+        let r = RebasicsConfig::default();
+        assert_eq!((r.modules, r.neurons, r.leak, r.spectral_radius), (800, 100, 0.5, 1.2));
+        assert_eq!(r.total_steps(), 708);
+        e.validate().unwrap();
+        r.validate().unwrap();
+        KawaiRebasicsConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn one_error_per_rule() {
+        let base = RebasicsConfig { modules: 4, ..Default::default() };
+        let bad = |f: fn(&mut RebasicsConfig)| {
+            let mut c = base.clone();
+            f(&mut c);
+            c.validate().unwrap_err()
+        };
+        assert_eq!(bad(|c| c.neurons = 0), ConfigError::Neurons(0));
+        assert_eq!(bad(|c| c.modules = 0), ConfigError::Modules(0));
+        assert_eq!(bad(|c| c.connectivity = 0.0), ConfigError::Connectivity(0.0));
+        assert_eq!(bad(|c| c.connectivity = 1.5), ConfigError::Connectivity(1.5));
+        assert_eq!(bad(|c| c.spectral_radius = 0.0), ConfigError::SpectralRadius(0.0));
+        assert_eq!(bad(|c| c.spectral_radius = -1.0), ConfigError::SpectralRadius(-1.0));
+        assert_eq!(bad(|c| c.leak = 0.0), ConfigError::Leak(0.0));
+        assert_eq!(bad(|c| c.leak = 1.1), ConfigError::Leak(1.1));
+        assert_eq!(bad(|c| c.pulse_steps = 0), ConfigError::PulseSteps(0));
+        assert_eq!(bad(|c| c.used_steps = 1), ConfigError::UsedSteps(1));
+        assert_eq!(bad(|c| c.max_attempts = 0), ConfigError::MaxAttempts(0));
+        assert!(matches!(
+            bad(|c| c.min_std = -1.0),
+            ConfigError::Negative { field: "min_std", .. }
+        ));
+        assert!(matches!(
+            bad(|c| c.pulse_amplitude = f64::NAN),
+            ConfigError::NotFinite { field: "pulse_amplitude", .. }
+        ));
+        let e = EsnEnsembleConfig { inputs: 0, ..Default::default() };
+        assert_eq!(e.validate().unwrap_err(), ConfigError::Inputs(0));
+        let k = KawaiRebasicsConfig { dt_ms: 20.0, ..Default::default() };
+        assert!(matches!(k.validate().unwrap_err(), ConfigError::TimeStep { .. }));
+    }
+
+    #[test]
+    fn serde_tagged_and_strict() {
+        let c: ReservoirConfig =
+            serde_json::from_str(r#"{"kind":"rebasics","modules":5}"#).unwrap();
+        assert_eq!(
+            c,
+            ReservoirConfig::Rebasics(RebasicsConfig { modules: 5, ..Default::default() })
+        );
+        let c: ReservoirConfig = serde_json::from_str(r#"{"kind":"esn"}"#).unwrap();
+        assert_eq!(c.kind(), "esn");
+        let c: ReservoirConfig = serde_json::from_str(r#"{"kind":"rebasics-kawai"}"#).unwrap();
+        assert_eq!(c.kind(), "rebasics-kawai");
+        assert!(serde_json::from_str::<RebasicsConfig>(r#"{"modulez":5}"#).is_err());
+        let back: ReservoirConfig =
+            serde_json::from_str(&serde_json::to_string(&ReservoirConfig::default()).unwrap())
+                .unwrap();
+        assert_eq!(back, ReservoirConfig::default());
+    }
+}

@@ -1,0 +1,436 @@
+//! Eigenvalues of a real square matrix, and the spectral radius `ρ(W) = max |λ_i|` — the one
+//! place faer is used (its API changes between minor releases, so it stays behind this seam).
+//!
+//! Two exact solvers, both backward stable (every eigenvalue is computed, none estimated, so
+//! a complex-conjugate dominant pair is found as surely as a real one):
+//!
+//! - [`eigenvalues_hqr`]: Householder reduction to upper Hessenberg form (no Q accumulated),
+//!   then the Francis implicit double-shift QR iteration restricted to the active block
+//!   (eigenvalues only, no Schur vectors). Allocation-light and fast for small N.
+//! - [`eigenvalues_faer`]: faer's dense real eigen-solver (blocked, eigenvalues only), run
+//!   sequentially; faster for large N.
+//!
+//! [`spectral_radius`] picks one by size; tests check both against each other and against
+//! matrices with known spectra.
+
+use faer::{Mat, Par};
+
+/// The QR iteration did not converge (never seen on finite input).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("eigenvalue iteration did not converge for a {n} x {n} matrix")]
+pub struct EigenError {
+    /// Matrix size.
+    pub n: usize,
+}
+
+/// Below this size [`spectral_radius`] uses [`eigenvalues_hqr`], from it [`eigenvalues_faer`].
+pub const FAER_FROM: usize = 256;
+
+/// The spectral radius of the row-major `n × n` matrix `a`: the largest eigenvalue modulus.
+pub fn spectral_radius(n: usize, a: &[f64]) -> Result<f64, EigenError> {
+    let ev = if n < FAER_FROM { eigenvalues_hqr(n, a)? } else { eigenvalues_faer(n, a)? };
+    Ok(ev.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max))
+}
+
+/// All eigenvalues `(re, im)` of the row-major `n × n` matrix `a`, by faer (sequential).
+pub fn eigenvalues_faer(n: usize, a: &[f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    assert_eq!(a.len(), n * n, "matrix data does not match its size");
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let m = Mat::from_fn(n, n, |i, j| a[i * n + j]);
+    let par = Par::Seq;
+    let mut s_re = faer::diag::Diag::<f64>::zeros(n);
+    let mut s_im = faer::diag::Diag::<f64>::zeros(n);
+    let no = faer::linalg::evd::ComputeEigenvectors::No;
+    let scratch = faer::linalg::evd::evd_scratch::<f64>(n, no, no, par, Default::default());
+    let mut buf = faer::dyn_stack::MemBuffer::new(scratch);
+    faer::linalg::evd::evd_real(
+        m.as_ref(),
+        s_re.as_mut(),
+        s_im.as_mut(),
+        None,
+        None,
+        par,
+        faer::dyn_stack::MemStack::new(&mut buf),
+        Default::default(),
+    )
+    .map_err(|_| EigenError { n })?;
+    Ok(s_re
+        .column_vector()
+        .iter()
+        .zip(s_im.column_vector().iter())
+        .map(|(r, i)| (*r, *i))
+        .collect())
+}
+
+/// All eigenvalues `(re, im)` of the row-major `n × n` matrix `a`: Householder–Hessenberg
+/// reduction, then Francis double-shift QR on the active block (EISPACK's `hqr` scheme).
+pub fn eigenvalues_hqr(n: usize, a: &[f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    assert_eq!(a.len(), n * n, "matrix data does not match its size");
+    let mut h = a.to_vec();
+    hessenberg(n, &mut h);
+    hqr(n, &mut h)
+}
+
+/// Reduces row-major `a` to upper Hessenberg form in place by Householder reflections
+/// (similarity transforms; entries below the subdiagonal are left as garbage-free zeros).
+fn hessenberg(n: usize, a: &mut [f64]) {
+    if n < 3 {
+        return;
+    }
+    let mut v = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for k in 0..n - 2 {
+        // Householder vector for x = a[k+1.., k].
+        let mut alpha = 0.0;
+        for i in k + 1..n {
+            alpha += a[i * n + k] * a[i * n + k];
+        }
+        let norm = alpha.sqrt();
+        if norm == 0.0 {
+            continue;
+        }
+        let x0 = a[(k + 1) * n + k];
+        let beta_sign = if x0 >= 0.0 { -norm } else { norm }; // new subdiagonal value
+        // v = x − beta e1, scaled implicitly; H = I − 2 v vᵀ / (vᵀ v).
+        v[k + 1] = x0 - beta_sign;
+        for i in k + 2..n {
+            v[i] = a[i * n + k];
+        }
+        let vtv = alpha - x0 * x0 + v[k + 1] * v[k + 1];
+        if vtv == 0.0 {
+            continue;
+        }
+        let tau = 2.0 / vtv;
+        // Left: A[k+1.., k+1..] −= tau v (vᵀ A[k+1.., k+1..]); column k becomes (beta, 0…).
+        w[k + 1..n].fill(0.0);
+        for i in k + 1..n {
+            let vi = v[i];
+            let row = &a[i * n + k + 1..(i + 1) * n];
+            for (wj, &aij) in w[k + 1..n].iter_mut().zip(row) {
+                *wj += vi * aij;
+            }
+        }
+        for i in k + 1..n {
+            let f = tau * v[i];
+            let row = &mut a[i * n + k + 1..(i + 1) * n];
+            for (aij, &wj) in row.iter_mut().zip(&w[k + 1..n]) {
+                *aij -= f * wj;
+            }
+        }
+        a[(k + 1) * n + k] = beta_sign;
+        for i in k + 2..n {
+            a[i * n + k] = 0.0;
+        }
+        // Right: A[0.., k+1..] −= tau (A[0.., k+1..] v) vᵀ.
+        for i in 0..n {
+            let row = &mut a[i * n + k + 1..(i + 1) * n];
+            let d: f64 = row.iter().zip(&v[k + 1..n]).map(|(x, y)| x * y).sum();
+            let f = tau * d;
+            for (aij, &vj) in row.iter_mut().zip(&v[k + 1..n]) {
+                *aij -= f * vj;
+            }
+        }
+    }
+}
+
+fn sign(a: f64, b: f64) -> f64 {
+    if b >= 0.0 { a.abs() } else { -a.abs() }
+}
+
+/// Eigenvalues of the row-major upper Hessenberg `h` (destroyed) by the Francis double-shift
+/// QR iteration, updating only the active block (eigenvalues only).
+#[allow(clippy::many_single_char_names, unused_assignments)]
+fn hqr(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    let mut wr = vec![0.0; n];
+    let mut wi = vec![0.0; n];
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let ix = |i: usize, j: usize| i * n + j;
+    let mut anorm = 0.0;
+    for i in 0..n {
+        for j in i.saturating_sub(1)..n {
+            anorm += h[ix(i, j)].abs();
+        }
+    }
+    let mut nn = n as isize - 1;
+    let mut t = 0.0;
+    let (mut p, mut q, mut r, mut s, mut w, mut x, mut y, mut z) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    while nn >= 0 {
+        let mut its = 0;
+        loop {
+            let nu = nn as usize;
+            // Look for a single small subdiagonal element.
+            let mut l = nu;
+            while l >= 1 {
+                s = h[ix(l - 1, l - 1)].abs() + h[ix(l, l)].abs();
+                if s == 0.0 {
+                    s = anorm;
+                }
+                if h[ix(l, l - 1)].abs() + s == s {
+                    h[ix(l, l - 1)] = 0.0;
+                    break;
+                }
+                l -= 1;
+            }
+            x = h[ix(nu, nu)];
+            if l == nu {
+                wr[nu] = x + t;
+                wi[nu] = 0.0;
+                nn -= 1;
+                break;
+            }
+            y = h[ix(nu - 1, nu - 1)];
+            w = h[ix(nu, nu - 1)] * h[ix(nu - 1, nu)];
+            if l == nu - 1 {
+                p = 0.5 * (y - x);
+                q = p * p + w;
+                z = q.abs().sqrt();
+                x += t;
+                if q >= 0.0 {
+                    z = p + sign(z, p);
+                    wr[nu - 1] = x + z;
+                    wr[nu] = if z != 0.0 { x - w / z } else { x + z };
+                    wi[nu - 1] = 0.0;
+                    wi[nu] = 0.0;
+                } else {
+                    wr[nu - 1] = x + p;
+                    wr[nu] = x + p;
+                    wi[nu - 1] = -z;
+                    wi[nu] = z;
+                }
+                nn -= 2;
+                break;
+            }
+            if its == 60 {
+                return Err(EigenError { n });
+            }
+            if its == 10 || its == 20 || its == 40 {
+                // Exceptional shift.
+                t += x;
+                for i in 0..=nu {
+                    h[ix(i, i)] -= x;
+                }
+                s = h[ix(nu, nu - 1)].abs() + h[ix(nu - 1, nu - 2)].abs();
+                x = 0.75 * s;
+                y = x;
+                w = -0.4375 * s * s;
+            }
+            its += 1;
+            // Form the shift and look for two consecutive small subdiagonal elements.
+            let mut m = nu - 2;
+            loop {
+                z = h[ix(m, m)];
+                r = x - z;
+                s = y - z;
+                p = (r * s - w) / h[ix(m + 1, m)] + h[ix(m, m + 1)];
+                q = h[ix(m + 1, m + 1)] - z - r - s;
+                r = h[ix(m + 2, m + 1)];
+                s = p.abs() + q.abs() + r.abs();
+                p /= s;
+                q /= s;
+                r /= s;
+                if m == l {
+                    break;
+                }
+                let u = h[ix(m, m - 1)].abs() * (q.abs() + r.abs());
+                let v = p.abs() * (h[ix(m - 1, m - 1)].abs() + z.abs() + h[ix(m + 1, m + 1)].abs());
+                if u + v == v {
+                    break;
+                }
+                m -= 1;
+            }
+            for i in m + 2..=nu {
+                h[ix(i, i - 2)] = 0.0;
+                if i != m + 2 {
+                    h[ix(i, i - 3)] = 0.0;
+                }
+            }
+            // Double QR step on rows l..=nn and columns m..=nn.
+            let mut k = m;
+            while k < nu {
+                if k != m {
+                    p = h[ix(k, k - 1)];
+                    q = h[ix(k + 1, k - 1)];
+                    r = if k != nu - 1 { h[ix(k + 2, k - 1)] } else { 0.0 };
+                    x = p.abs() + q.abs() + r.abs();
+                    if x != 0.0 {
+                        p /= x;
+                        q /= x;
+                        r /= x;
+                    }
+                }
+                s = sign((p * p + q * q + r * r).sqrt(), p);
+                if s != 0.0 {
+                    if k == m {
+                        if l != m {
+                            h[ix(k, k - 1)] = -h[ix(k, k - 1)];
+                        }
+                    } else {
+                        h[ix(k, k - 1)] = -s * x;
+                    }
+                    p += s;
+                    x = p / s;
+                    y = q / s;
+                    z = r / s;
+                    q /= p;
+                    r /= p;
+                    // Row modification.
+                    if k != nu - 1 {
+                        let (top, rest) = h.split_at_mut((k + 1) * n);
+                        let (mid, bot) = rest.split_at_mut(n);
+                        let rk = &mut top[k * n + k..k * n + nu + 1];
+                        let rk1 = &mut mid[k..nu + 1];
+                        let rk2 = &mut bot[k..nu + 1];
+                        for ((a0, a1), a2) in rk.iter_mut().zip(rk1.iter_mut()).zip(rk2.iter_mut())
+                        {
+                            let pp = *a0 + q * *a1 + r * *a2;
+                            *a2 -= pp * z;
+                            *a1 -= pp * y;
+                            *a0 -= pp * x;
+                        }
+                    } else {
+                        let (top, rest) = h.split_at_mut((k + 1) * n);
+                        let rk = &mut top[k * n + k..k * n + nu + 1];
+                        let rk1 = &mut rest[k..nu + 1];
+                        for (a0, a1) in rk.iter_mut().zip(rk1.iter_mut()) {
+                            let pp = *a0 + q * *a1;
+                            *a1 -= pp * y;
+                            *a0 -= pp * x;
+                        }
+                    }
+                    // Column modification.
+                    let mmin = if nu < k + 3 { nu } else { k + 3 };
+                    for i in l..=mmin {
+                        let base = i * n + k;
+                        if k != nu - 1 {
+                            let pp = x * h[base] + y * h[base + 1] + z * h[base + 2];
+                            h[base + 2] -= pp * r;
+                            h[base + 1] -= pp * q;
+                            h[base] -= pp;
+                        } else {
+                            let pp = x * h[base] + y * h[base + 1];
+                            h[base + 1] -= pp * q;
+                            h[base] -= pp;
+                        }
+                    }
+                }
+                k += 1;
+            }
+            if (l as isize) >= nn - 1 {
+                // Handled at the top of the next pass.
+            }
+        }
+    }
+    Ok(wr.into_iter().zip(wi).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::RngExt as _;
+
+    fn random(n: usize, seed: u64) -> Vec<f64> {
+        let mut rng = purkinje_core::seed::rng(seed);
+        (0..n * n).map(|_| rng.random::<f64>() - 0.5).collect()
+    }
+
+    fn sorted_moduli(ev: &[(f64, f64)]) -> Vec<f64> {
+        let mut m: Vec<f64> = ev.iter().map(|(r, i)| r.hypot(*i)).collect();
+        m.sort_by(f64::total_cmp);
+        m
+    }
+
+    /// Q D Qᵀ-style similarity with a known block-diagonal D (2×2 rotation-scaling blocks give
+    /// complex pairs a ± bi), conjugated by a random well-conditioned matrix.
+    fn known_spectrum(blocks: &[(f64, f64)], seed: u64) -> (usize, Vec<f64>) {
+        let n: usize = blocks.iter().map(|&(_, b)| if b == 0.0 { 1 } else { 2 }).sum();
+        let mut d = vec![0.0; n * n];
+        let mut i = 0;
+        for &(a, b) in blocks {
+            if b == 0.0 {
+                d[i * n + i] = a;
+                i += 1;
+            } else {
+                d[i * n + i] = a;
+                d[i * n + i + 1] = b;
+                d[(i + 1) * n + i] = -b;
+                d[(i + 1) * n + i + 1] = a;
+                i += 2;
+            }
+        }
+        // S = I + 0.1 R (well conditioned), A = S D S⁻¹ computed as solving S X = D S... use
+        // an orthogonal S instead: Householder reflection H = I − 2 u uᵀ, H⁻¹ = H.
+        let mut rng = purkinje_core::seed::rng(seed);
+        let u: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
+        let nu: f64 = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let u: Vec<f64> = u.iter().map(|x| x / nu).collect();
+        let hm: Vec<f64> = (0..n * n)
+            .map(|k| {
+                let (i, j) = (k / n, k % n);
+                f64::from(u8::from(i == j)) - 2.0 * u[i] * u[j]
+            })
+            .collect();
+        let mul = |a: &[f64], b: &[f64]| -> Vec<f64> {
+            let mut c = vec![0.0; n * n];
+            for i in 0..n {
+                for k in 0..n {
+                    for j in 0..n {
+                        c[i * n + j] += a[i * n + k] * b[k * n + j];
+                    }
+                }
+            }
+            c
+        };
+        (n, mul(&mul(&hm, &d), &hm))
+    }
+
+    #[test]
+    fn known_spectra_including_complex_dominant_pairs() {
+        let cases: Vec<Vec<(f64, f64)>> = vec![
+            vec![(0.5, 0.0), (-0.2, 0.0), (0.1, 0.0)],
+            // dominant complex pair |0.6 ± 0.8i| = 1
+            vec![(0.6, 0.8), (0.9, 0.0), (-0.3, 0.2), (0.1, 0.0), (0.0, 0.5)],
+            // dominant negative real eigenvalue next to a pair of nearly equal modulus
+            vec![(-1.3, 0.0), (0.0, 1.2999), (0.7, 0.1), (0.2, 0.0)],
+        ];
+        for (c, blocks) in cases.iter().enumerate() {
+            let (n, a) = known_spectrum(blocks, c as u64);
+            let want = blocks.iter().map(|(a, b)| a.hypot(*b)).fold(0.0, f64::max);
+            for solver in [eigenvalues_hqr, eigenvalues_faer] {
+                let ev = solver(n, &a).unwrap();
+                assert_eq!(ev.len(), n);
+                let rho = ev.iter().map(|(r, i)| r.hypot(*i)).fold(0.0, f64::max);
+                assert!((rho - want).abs() <= 1e-12 * want, "case {c}: {rho} vs {want}");
+                // every eigenvalue present (sum of moduli of both conjugates)
+                let tr: f64 = ev.iter().map(|e| e.0).sum();
+                let want_tr: f64 =
+                    blocks.iter().map(|&(a, b)| if b == 0.0 { a } else { 2.0 * a }).sum();
+                assert!((tr - want_tr).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn hqr_matches_faer_on_random_matrices() {
+        for (n, seed) in [(1, 0), (2, 1), (3, 2), (10, 3), (57, 4), (100, 5), (150, 6)] {
+            let a = random(n, seed);
+            let h = sorted_moduli(&eigenvalues_hqr(n, &a).unwrap());
+            let f = sorted_moduli(&eigenvalues_faer(n, &a).unwrap());
+            let top = *f.last().unwrap();
+            for (x, y) in h.iter().zip(&f) {
+                assert!((x - y).abs() <= 1e-10 * top.max(1e-300), "n={n}: {x} vs {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn zero_and_diagonal_matrices() {
+        assert_eq!(spectral_radius(4, &[0.0; 16]).unwrap(), 0.0);
+        let d = [2.0, 0.0, 0.0, 0.0, -3.0, 0.0, 0.0, 0.0, 1.0];
+        assert_eq!(spectral_radius(3, &d).unwrap(), 3.0);
+    }
+}

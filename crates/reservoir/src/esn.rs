@@ -1,0 +1,225 @@
+//! The ESN ensemble (thesis Table 3.1, left column): M Simple-ESN modules driven by the same
+//! input, one readout unit each, and the [`InputScaling`] that maps raw inputs to (−1, 1).
+
+use purkinje_core::Matrix;
+use purkinje_core::seed::{derive_seed, rng};
+use rayon::prelude::*;
+
+use crate::config::EsnEnsembleConfig;
+use crate::error::ReservoirError;
+use crate::module::EsnModule;
+
+/// The seed label of ESN-ensemble module k: `derive_seed(master, ESN_LABEL, k)`.
+pub const ESN_LABEL: &str = "esn.module";
+
+/// A built ESN ensemble: its config, master seed and modules.
+#[derive(Debug, Clone)]
+pub struct EsnEnsemble {
+    /// The config it was built from.
+    pub config: EsnEnsembleConfig,
+    /// The master seed.
+    pub seed: u64,
+    /// The modules, module k drawn from `derive_seed(seed, "esn.module", k)`.
+    pub modules: Vec<EsnModule>,
+}
+
+impl EsnEnsemble {
+    /// Draws every module (in parallel across modules; the result does not depend on the
+    /// thread count).
+    pub fn build(config: &EsnEnsembleConfig, seed: u64) -> Result<Self, ReservoirError> {
+        config.validate()?;
+        let modules = (0..config.modules)
+            .into_par_iter()
+            .map(|k| {
+                let mut r = rng(derive_seed(seed, ESN_LABEL, k as u64));
+                EsnModule::draw(
+                    &mut r,
+                    config.neurons,
+                    config.inputs,
+                    config.connectivity,
+                    config.spectral_radius,
+                    config.leak,
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self { config: config.clone(), seed, modules })
+    }
+
+    /// Runs every module over `input` (T × D, already normalised to (−1, 1)) after
+    /// `warmup_steps` zero-input steps, and returns the T × M readouts (warm-up discarded).
+    pub fn features(&self, input: &Matrix) -> Result<Matrix, ReservoirError> {
+        check_input(input, self.config.inputs)?;
+        let warm = self.config.warmup_steps;
+        let t_len = input.rows;
+        let zero = vec![0.0; self.config.inputs];
+        let cols: Vec<Vec<f64>> = self
+            .modules
+            .par_iter()
+            .map(|m| {
+                let out = m.run_readout(warm + t_len, |t| {
+                    if t < warm { zero.clone() } else { input.row(t - warm).to_vec() }
+                });
+                out[warm..].to_vec()
+            })
+            .collect();
+        let mut r = Matrix::zeros(t_len, self.modules.len());
+        for (k, col) in cols.iter().enumerate() {
+            for (t, v) in col.iter().enumerate() {
+                r.set(t, k, *v);
+            }
+        }
+        Ok(r)
+    }
+}
+
+fn check_input(input: &Matrix, expected: usize) -> Result<(), ReservoirError> {
+    if input.cols != expected {
+        return Err(ReservoirError::InputColumns { expected, found: input.cols });
+    }
+    for row in 0..input.rows {
+        for (col, &value) in input.row(row).iter().enumerate() {
+            if !value.is_finite() {
+                return Err(ReservoirError::NonFiniteInput { row, col, value });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Per-dimension affine map `[lo, hi] → [−1, 1]`: `u = 2 (v − lo) / (hi − lo) − 1`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct InputScaling {
+    /// Lower bound per dimension (maps to −1).
+    pub lo: Vec<f64>,
+    /// Upper bound per dimension (maps to +1).
+    pub hi: Vec<f64>,
+}
+
+impl InputScaling {
+    /// Fixed ranges, one `(lo, hi)` per dimension.
+    pub fn fixed(ranges: &[(f64, f64)]) -> Result<Self, ReservoirError> {
+        let s = Self {
+            lo: ranges.iter().map(|r| r.0).collect(),
+            hi: ranges.iter().map(|r| r.1).collect(),
+        };
+        s.check()?;
+        Ok(s)
+    }
+
+    /// Joint angles in % (0–100) for `dims` joints.
+    pub fn joint_percent(dims: usize) -> Self {
+        Self { lo: vec![0.0; dims], hi: vec![100.0; dims] }
+    }
+
+    /// Fits each column's min and max (a constant column is an error: it has no range).
+    pub fn fit(data: &Matrix) -> Result<Self, ReservoirError> {
+        check_input(data, data.cols)?;
+        let mut lo = vec![f64::INFINITY; data.cols];
+        let mut hi = vec![f64::NEG_INFINITY; data.cols];
+        for r in 0..data.rows {
+            for (c, &v) in data.row(r).iter().enumerate() {
+                lo[c] = lo[c].min(v);
+                hi[c] = hi[c].max(v);
+            }
+        }
+        let s = Self { lo, hi };
+        s.check()?;
+        Ok(s)
+    }
+
+    /// Concatenates two scalings (e.g. pixels then joints, for `[y_d; θ]`).
+    pub fn concat(&self, other: &Self) -> Self {
+        Self {
+            lo: self.lo.iter().chain(&other.lo).copied().collect(),
+            hi: self.hi.iter().chain(&other.hi).copied().collect(),
+        }
+    }
+
+    fn check(&self) -> Result<(), ReservoirError> {
+        for (dim, (&lo, &hi)) in self.lo.iter().zip(&self.hi).enumerate() {
+            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                return Err(ReservoirError::ScalingRange { dim, lo, hi });
+            }
+        }
+        Ok(())
+    }
+
+    /// Applies the map to every row of `data` (T × D).
+    pub fn apply(&self, data: &Matrix) -> Result<Matrix, ReservoirError> {
+        check_input(data, self.lo.len())?;
+        let mut out = data.clone();
+        for r in 0..out.rows {
+            for (c, v) in out.row_mut(r).iter_mut().enumerate() {
+                *v = 2.0 * (*v - self.lo[c]) / (self.hi[c] - self.lo[c]) - 1.0;
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> EsnEnsembleConfig {
+        EsnEnsembleConfig { modules: 5, neurons: 30, ..Default::default() }
+    }
+
+    fn sine_input(t: usize) -> Matrix {
+        let rows: Vec<Vec<f64>> = (0..t)
+            .map(|i| {
+                let a = i as f64 / 30.0;
+                vec![(a * 1.3).sin() * 0.9, (a * 0.7).cos() * 0.9]
+            })
+            .collect();
+        Matrix::from_rows(&rows).unwrap()
+    }
+
+    #[test]
+    fn features_shape_finite_and_warmup_discarded() {
+        let e = EsnEnsemble::build(&small(), 3).unwrap();
+        let input = sine_input(50);
+        let f = e.features(&input).unwrap();
+        assert_eq!((f.rows, f.cols), (50, 5));
+        assert!(f.is_finite());
+        // The first feature row is the 9th step of a run that starts at x = 0.
+        let m = &e.modules[0];
+        let full =
+            m.run_readout(58, |t| if t < 8 { vec![0.0, 0.0] } else { input.row(t - 8).to_vec() });
+        assert_eq!(f.get(0, 0).to_bits(), full[8].to_bits());
+        assert_eq!(f.get(49, 0).to_bits(), full[57].to_bits());
+    }
+
+    #[test]
+    fn wrong_columns_and_non_finite_input_are_errors() {
+        let e = EsnEnsemble::build(&small(), 3).unwrap();
+        let bad = Matrix::zeros(4, 3);
+        assert!(matches!(
+            e.features(&bad),
+            Err(ReservoirError::InputColumns { expected: 2, found: 3 })
+        ));
+        let mut nan = Matrix::zeros(4, 2);
+        nan.set(2, 1, f64::NAN);
+        assert!(matches!(
+            e.features(&nan),
+            Err(ReservoirError::NonFiniteInput { row: 2, col: 1, .. })
+        ));
+    }
+
+    #[test]
+    fn input_scaling_maps_ranges() {
+        let data =
+            Matrix::from_rows(&[vec![0.0, 10.0], vec![5.0, 30.0], vec![10.0, 20.0]]).unwrap();
+        let s = InputScaling::fit(&data).unwrap();
+        let u = s.apply(&data).unwrap();
+        assert_eq!(u.row(0), &[-1.0, -1.0]);
+        assert_eq!(u.row(1), &[0.0, 1.0]);
+        let j = InputScaling::joint_percent(1).apply(&Matrix::from_rows(&[vec![25.0]]).unwrap());
+        assert_eq!(j.unwrap().get(0, 0), -0.5);
+        assert!(matches!(
+            InputScaling::fit(&Matrix::from_rows(&[vec![1.0], vec![1.0]]).unwrap()),
+            Err(ReservoirError::ScalingRange { dim: 0, .. })
+        ));
+        assert_eq!(s.concat(&InputScaling::joint_percent(4)).lo.len(), 6);
+    }
+}

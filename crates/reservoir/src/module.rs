@@ -1,0 +1,222 @@
+//! One Simple-ESN module (Chevallier 2020, as the thesis used it) and its update, eq. 2.1:
+//!
+//! ```text
+//! x(t) = (1 − α) x(t−1) + α tanh(W_in [1; u(t)] + W x(t−1)),   x(−1) = 0
+//! ```
+//!
+//! Weights are drawn from the module's own ChaCha8 stream in this order: `W_in` (N × (1 + D),
+//! row-major, U(−0.5, 0.5)), `W` (N × N, row-major, U(−0.5, 0.5)), then when p < 1 one
+//! uniform per entry of `W` (kept when < p), then the readout unit (uniform over 0..N).
+//! `W` is rescaled by `g / ρ(W)` with ρ the exact spectral radius ([`crate::eigen`]).
+
+use rand::RngExt as _;
+
+use crate::eigen;
+use crate::error::ReservoirError;
+
+/// A built module: weights rescaled, readout chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EsnModule {
+    /// Neurons N.
+    pub neurons: usize,
+    /// Input dimension D (the input weights also cover a bias column).
+    pub inputs: usize,
+    /// Leak rate α.
+    pub leak: f64,
+    /// Recurrent weights, stored TRANSPOSED (column j of W is `w_t[j*N..(j+1)*N]`), already
+    /// rescaled to spectral radius g.
+    pub w_t: Vec<f64>,
+    /// Input weights N × (1 + D), row-major; column 0 multiplies the constant 1.
+    pub w_in: Vec<f64>,
+    /// The readout unit.
+    pub readout: usize,
+    /// The spectral radius of W as drawn, before rescaling.
+    pub raw_radius: f64,
+}
+
+impl EsnModule {
+    /// Draws a module from `rng` (see the module docs for the order of draws).
+    pub fn draw(
+        rng: &mut impl rand::Rng,
+        neurons: usize,
+        inputs: usize,
+        connectivity: f64,
+        spectral_radius: f64,
+        leak: f64,
+    ) -> Result<Self, ReservoirError> {
+        let n = neurons;
+        let w_in: Vec<f64> = (0..n * (1 + inputs)).map(|_| rng.random::<f64>() - 0.5).collect();
+        let mut w: Vec<f64> = (0..n * n).map(|_| rng.random::<f64>() - 0.5).collect();
+        if connectivity < 1.0 {
+            for v in &mut w {
+                if rng.random::<f64>() >= connectivity {
+                    *v = 0.0;
+                }
+            }
+        }
+        let readout = rng.random_range(0..n);
+        let raw_radius = eigen::spectral_radius(n, &w)?;
+        // A nilpotent draw (ρ = 0, only possible when sparse) cannot be rescaled: keep it.
+        let scale = if raw_radius > 0.0 { spectral_radius / raw_radius } else { 1.0 };
+        let mut w_t = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                w_t[j * n + i] = w[i * n + j] * scale;
+            }
+        }
+        Ok(Self { neurons: n, inputs, leak, w_t, w_in, readout, raw_radius })
+    }
+
+    /// One step of eq. 2.1: `next = (1−α) x + α tanh(W_in [1; u] + W x)`.
+    /// `pre` is scratch of length N.
+    pub fn step(&self, x: &[f64], u: &[f64], pre: &mut [f64], next: &mut [f64]) {
+        let n = self.neurons;
+        let stride = 1 + self.inputs;
+        for (i, p) in pre.iter_mut().enumerate() {
+            let row = &self.w_in[i * stride..(i + 1) * stride];
+            let mut s = row[0];
+            for (w, v) in row[1..].iter().zip(u) {
+                s += w * v;
+            }
+            *p = s;
+        }
+        matvec_t_acc(n, &self.w_t, x, pre);
+        let a = self.leak;
+        let b = 1.0 - a;
+        for ((nx, &xi), &p) in next.iter_mut().zip(x).zip(pre.iter()) {
+            *nx = b * xi + a * p.tanh();
+        }
+    }
+
+    /// Runs the module from x = 0 over `steps` inputs (`input(t)` gives u(t), D values) and
+    /// returns the readout unit's value at every step.
+    pub fn run_readout(&self, steps: usize, mut input: impl FnMut(usize) -> Vec<f64>) -> Vec<f64> {
+        let n = self.neurons;
+        let mut x = vec![0.0; n];
+        let mut next = vec![0.0; n];
+        let mut pre = vec![0.0; n];
+        let mut out = Vec::with_capacity(steps);
+        for t in 0..steps {
+            let u = input(t);
+            self.step(&x, &u, &mut pre, &mut next);
+            std::mem::swap(&mut x, &mut next);
+            out.push(x[self.readout]);
+        }
+        out
+    }
+}
+
+/// `y += W x` with W given transposed (`w_t[j*n + i] = W[i][j]`): a sum of column axpys, in
+/// a fixed order (j ascending) so results do not depend on anything but the data. Processed in
+/// blocks of 8 outputs held in registers.
+pub(crate) fn matvec_t_acc(n: usize, w_t: &[f64], x: &[f64], y: &mut [f64]) {
+    const B: usize = 8;
+    let full = n / B * B;
+    let mut i0 = 0;
+    while i0 < full {
+        let mut acc = [0.0f64; B];
+        acc.copy_from_slice(&y[i0..i0 + B]);
+        for (j, &xj) in x.iter().enumerate() {
+            let col = &w_t[j * n + i0..j * n + i0 + B];
+            for b in 0..B {
+                acc[b] += col[b] * xj;
+            }
+        }
+        y[i0..i0 + B].copy_from_slice(&acc);
+        i0 += B;
+    }
+    if full < n {
+        for (j, &xj) in x.iter().enumerate() {
+            let col = &w_t[j * n + full..(j + 1) * n];
+            for (yi, &c) in y[full..].iter_mut().zip(col) {
+                *yi += c * xj;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Eq. 2.1 against a 3-neuron example worked by hand.
+    #[test]
+    fn update_matches_hand_computed_three_neuron_example() {
+        // W (row-major) = [[0.1, -0.2, 0.0], [0.3, 0.0, 0.4], [0.0, 0.5, -0.1]]
+        let w = [0.1, -0.2, 0.0, 0.3, 0.0, 0.4, 0.0, 0.5, -0.1];
+        let mut w_t = vec![0.0; 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                w_t[j * 3 + i] = w[i * 3 + j];
+            }
+        }
+        let m = EsnModule {
+            neurons: 3,
+            inputs: 1,
+            leak: 0.5,
+            w_t,
+            // [bias, u] per neuron
+            w_in: vec![0.2, 1.0, -0.1, 0.5, 0.0, -1.0],
+            readout: 2,
+            raw_radius: 1.0,
+        };
+        let x = [0.5, -0.5, 1.0];
+        let u = [2.0];
+        // pre_0 = 0.2 + 2.0 + (0.05 + 0.1 + 0) = 2.35
+        // pre_1 = -0.1 + 1.0 + (0.15 + 0 + 0.4) = 1.45
+        // pre_2 = 0.0 - 2.0 + (0 - 0.25 - 0.1) = -2.35
+        let want = [
+            0.5 * 0.5 + 0.5 * 2.35f64.tanh(),
+            0.5 * -0.5 + 0.5 * 1.45f64.tanh(),
+            0.5 * 1.0 + 0.5 * (-2.35f64).tanh(),
+        ];
+        let mut pre = [0.0; 3];
+        let mut next = [0.0; 3];
+        m.step(&x, &u, &mut pre, &mut next);
+        for (a, b) in next.iter().zip(&want) {
+            assert!((a - b).abs() < 1e-15, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn drawn_module_has_spectral_radius_g() {
+        for (n, p, seed) in [(5, 1.0, 1), (30, 1.0, 2), (100, 1.0, 3), (60, 0.1, 4), (120, 0.1, 5)]
+        {
+            let mut rng = purkinje_core::seed::rng(seed);
+            let m = EsnModule::draw(&mut rng, n, 2, p, 1.2, 0.5).unwrap();
+            // W back from its transpose
+            let mut w = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    w[i * n + j] = m.w_t[j * n + i];
+                }
+            }
+            let rho = eigen::spectral_radius(n, &w).unwrap();
+            assert!((rho - 1.2).abs() <= 1e-9 * 1.2, "n={n} p={p}: rho={rho}");
+            let rho_f = eigen::eigenvalues_faer(n, &w)
+                .unwrap()
+                .iter()
+                .map(|(r, i)| r.hypot(*i))
+                .fold(0.0, f64::max);
+            assert!((rho_f - 1.2).abs() <= 1e-9 * 1.2, "faer: n={n} p={p}: rho={rho_f}");
+            if p < 1.0 {
+                let zeros = w.iter().filter(|v| **v == 0.0).count() as f64 / (n * n) as f64;
+                assert!((zeros - 0.9).abs() < 0.05, "zero share {zeros}");
+            }
+        }
+    }
+
+    #[test]
+    fn blocked_matvec_matches_naive() {
+        for n in [1, 7, 8, 9, 23] {
+            let w_t: Vec<f64> = (0..n * n).map(|k| ((k * 37 % 11) as f64) - 5.0).collect();
+            let x: Vec<f64> = (0..n).map(|k| k as f64 * 0.25 - 1.0).collect();
+            let mut y = vec![1.0; n];
+            matvec_t_acc(n, &w_t, &x, &mut y);
+            for i in 0..n {
+                let want: f64 = 1.0 + (0..n).map(|j| w_t[j * n + i] * x[j]).sum::<f64>();
+                assert!((y[i] - want).abs() < 1e-12);
+            }
+        }
+    }
+}

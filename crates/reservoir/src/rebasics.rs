@@ -1,0 +1,468 @@
+//! reBASICS: an ensemble of modules kicked by a pulse and left to run freely; a module whose
+//! readout hardly varies over the used window is redrawn until one passes.
+//!
+//! Two flavours:
+//! - the thesis's ([`RebasicsConfig`]): Simple-ESN modules (eq. 2.1), input 5 for steps 0–25
+//!   then 0, steps 0–107 discarded, 108–707 used, redrawn while the readout's std < 0.05;
+//! - Kawai et al. 2023's original ([`KawaiRebasicsConfig`]): `τ dx/dt = −x + W tanh(x) +
+//!   W_in u` by forward Euler, sparse Gaussian W, output `tanh(x)` of one unit sampled at
+//!   30 Hz, redrawn while its peak-to-peak over the used window is ≤ 0.5.
+//!
+//! Candidate `a` of module `k` draws from
+//! `derive_seed(derive_seed(master, "<kind>.module", k), "<kind>.attempt", a)`, so module k
+//! never depends on M, on other modules, or on the thread count.
+//!
+//! The features do not depend on the movement, so a built ensemble is cached on disk
+//! ([`Rebasics::build_cached`]).
+
+use std::path::{Path, PathBuf};
+
+use purkinje_core::Matrix;
+use purkinje_core::seed::{derive_seed, rng};
+use rand::RngExt as _;
+use rand_distr::{Distribution as _, Normal};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sha2::Digest as _;
+
+use crate::config::{KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig};
+use crate::error::ReservoirError;
+use crate::module::EsnModule;
+
+/// Bumped whenever the cached bytes or the semantics behind them change.
+pub const CACHE_FORMAT_VERSION: u32 = 1;
+
+/// Which reBASICS flavour to build.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum RebasicsSpec {
+    /// The thesis's Simple-ESN reBASICS.
+    Thesis(RebasicsConfig),
+    /// Kawai et al. 2023's rate-model reBASICS.
+    Kawai(KawaiRebasicsConfig),
+}
+
+impl From<&RebasicsConfig> for RebasicsSpec {
+    fn from(c: &RebasicsConfig) -> Self {
+        Self::Thesis(c.clone())
+    }
+}
+
+impl From<&KawaiRebasicsConfig> for RebasicsSpec {
+    fn from(c: &KawaiRebasicsConfig) -> Self {
+        Self::Kawai(c.clone())
+    }
+}
+
+impl From<&RebasicsSpec> for RebasicsSpec {
+    fn from(c: &RebasicsSpec) -> Self {
+        c.clone()
+    }
+}
+
+impl RebasicsSpec {
+    /// The reBASICS flavour of a [`ReservoirConfig`]; `None` for the ESN ensemble.
+    pub fn from_config(c: &ReservoirConfig) -> Option<Self> {
+        match c {
+            ReservoirConfig::Esn(_) => None,
+            ReservoirConfig::Rebasics(r) => Some(Self::Thesis(r.clone())),
+            ReservoirConfig::RebasicsKawai(k) => Some(Self::Kawai(k.clone())),
+        }
+    }
+
+    /// The config as a [`ReservoirConfig`].
+    pub fn to_config(&self) -> ReservoirConfig {
+        match self {
+            Self::Thesis(c) => ReservoirConfig::Rebasics(c.clone()),
+            Self::Kawai(c) => ReservoirConfig::RebasicsKawai(c.clone()),
+        }
+    }
+
+    fn validate(&self) -> Result<(), ReservoirError> {
+        match self {
+            Self::Thesis(c) => c.validate()?,
+            Self::Kawai(c) => c.validate()?,
+        }
+        Ok(())
+    }
+
+    fn modules(&self) -> usize {
+        match self {
+            Self::Thesis(c) => c.modules,
+            Self::Kawai(c) => c.modules,
+        }
+    }
+
+    fn used(&self) -> usize {
+        match self {
+            Self::Thesis(c) => c.used_steps,
+            Self::Kawai(c) => c.used_samples,
+        }
+    }
+}
+
+/// The seed of candidate `attempt` of module `module` under `master` for a kind label
+/// (`"rebasics"` or `"rebasics-kawai"`).
+pub fn candidate_seed(master: u64, kind: &str, module: usize, attempt: u32) -> u64 {
+    let m = derive_seed(master, &format!("{kind}.module"), module as u64);
+    derive_seed(m, &format!("{kind}.attempt"), u64::from(attempt))
+}
+
+/// How one candidate went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// The readout over the used window (when simulated to the end or settled inside it).
+    pub output: Vec<f64>,
+    /// The acceptance measure: std (thesis) or peak-to-peak (Kawai) over the used window.
+    pub measure: f64,
+    /// Step at which the state stopped changing (point convergence), if it did.
+    pub settled_at: Option<usize>,
+    /// Whether it passes the threshold.
+    pub accepted: bool,
+}
+
+/// Population standard deviation (numpy's `std`, ddof = 0).
+pub fn std_dev(v: &[f64]) -> f64 {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n).sqrt()
+}
+
+/// Draws candidate `rng` of the thesis flavour and runs it: the pulse, free running, and the
+/// readout over the used window. Once the state stops changing after the pulse (by at most
+/// `settle_tolerance`, max-abs; 0 = bit-identical), the rest of the run is known — the state
+/// stays put — and is filled in instead of simulated.
+pub fn thesis_candidate(
+    cfg: &RebasicsConfig,
+    r: &mut impl rand::Rng,
+) -> Result<Candidate, ReservoirError> {
+    let m = EsnModule::draw(r, cfg.neurons, 1, cfg.connectivity, cfg.spectral_radius, cfg.leak)?;
+    let n = cfg.neurons;
+    let total = cfg.total_steps();
+    let mut x = vec![0.0; n];
+    let mut next = vec![0.0; n];
+    let mut pre = vec![0.0; n];
+    let mut output = Vec::with_capacity(cfg.used_steps);
+    let mut settled_at = None;
+    let pulse = [cfg.pulse_amplitude];
+    let zero = [0.0];
+    for t in 0..total {
+        let u: &[f64] = if t < cfg.pulse_steps { &pulse } else { &zero };
+        m.step(&x, u, &mut pre, &mut next);
+        if t >= cfg.pulse_steps {
+            let change = x.iter().zip(&next).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            if change <= cfg.settle_tolerance {
+                settled_at = Some(t);
+                std::mem::swap(&mut x, &mut next);
+                let v = x[m.readout];
+                let from = (t + 1).max(cfg.discard_steps);
+                if t >= cfg.discard_steps {
+                    output.push(v);
+                }
+                output.extend(std::iter::repeat_n(v, total - from));
+                break;
+            }
+        }
+        std::mem::swap(&mut x, &mut next);
+        if t >= cfg.discard_steps {
+            output.push(x[m.readout]);
+        }
+    }
+    debug_assert_eq!(output.len(), cfg.used_steps);
+    let measure = std_dev(&output);
+    Ok(Candidate { output, measure, settled_at, accepted: measure >= cfg.min_std })
+}
+
+/// Draws and runs a candidate of Kawai's flavour. Euler step `s` (0-based) integrates with
+/// input `pulse_amplitude` when `s < pulse_steps`, else 0; the 30 Hz sample `k` is the output
+/// after `round(k · (1000/30) / dt_ms)` steps, samples `discard..discard+used` are kept.
+pub fn kawai_candidate(
+    cfg: &KawaiRebasicsConfig,
+    r: &mut impl rand::Rng,
+) -> Result<Candidate, ReservoirError> {
+    let n = cfg.neurons;
+    let sigma = cfg.gain / (cfg.connectivity * n as f64).sqrt();
+    let normal = Normal::new(0.0, sigma)
+        .map_err(|_| crate::config::ConfigError::NotFinite { field: "gain", value: cfg.gain })?;
+    let in_normal = Normal::new(0.0, cfg.input_std).map_err(|_| {
+        crate::config::ConfigError::NotFinite { field: "input_std", value: cfg.input_std }
+    })?;
+    // Sparse rows (CSR): for each i, each j ≠ i is connected with probability p.
+    let mut row_ptr = Vec::with_capacity(n + 1);
+    let mut cols = Vec::new();
+    let mut vals = Vec::new();
+    row_ptr.push(0usize);
+    for i in 0..n {
+        for j in 0..n {
+            if j != i && r.random::<f64>() < cfg.connectivity {
+                cols.push(j);
+                vals.push(normal.sample(r));
+            }
+        }
+        row_ptr.push(cols.len());
+    }
+    let w_in: Vec<f64> = (0..n).map(|_| in_normal.sample(r)).collect();
+    let readout = r.random_range(0..n);
+
+    let k_total = cfg.discard_samples + cfg.used_samples;
+    let per_sample = 1000.0 / 30.0 / cfg.dt_ms;
+    let sample_step = |k: usize| (k as f64 * per_sample).round() as usize;
+    let h = cfg.dt_ms / cfg.tau_ms;
+    let mut x = vec![0.0f64; n];
+    let mut act = vec![0.0f64; n];
+    let mut output = Vec::with_capacity(cfg.used_samples);
+    let mut step = 0usize;
+    for k in 0..k_total {
+        let target = sample_step(k);
+        while step < target {
+            let u = if step < cfg.pulse_steps { cfg.pulse_amplitude } else { 0.0 };
+            for (a, &xi) in act.iter_mut().zip(&x) {
+                *a = xi.tanh();
+            }
+            for i in 0..n {
+                let mut s = w_in[i] * u;
+                for p in row_ptr[i]..row_ptr[i + 1] {
+                    s += vals[p] * act[cols[p]];
+                }
+                x[i] += h * (s - x[i]);
+            }
+            step += 1;
+        }
+        if k >= cfg.discard_samples {
+            output.push(x[readout].tanh());
+        }
+    }
+    let (lo, hi) =
+        output.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    let measure = hi - lo;
+    Ok(Candidate { output, measure, settled_at: None, accepted: measure > cfg.min_peak_to_peak })
+}
+
+/// A built reBASICS ensemble: the used window of every module's readout, and how many
+/// candidates were drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rebasics {
+    /// The flavour and config it was built from.
+    pub spec: RebasicsSpec,
+    /// The master seed.
+    pub seed: u64,
+    features: Matrix,
+    /// Candidates drawn per module (1 = the first draw passed).
+    pub attempts: Vec<u32>,
+}
+
+/// What the cache stores beside the features.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct CacheMeta {
+    format_version: u32,
+    spec: RebasicsSpec,
+    seed: u64,
+    attempts: Vec<u32>,
+}
+
+impl Rebasics {
+    /// Builds the ensemble: for each module (in parallel), draws candidates until one passes.
+    pub fn build(spec: impl Into<RebasicsSpec>, seed: u64) -> Result<Self, ReservoirError> {
+        let spec: RebasicsSpec = spec.into();
+        spec.validate()?;
+        let m = spec.modules();
+        let cols: Vec<(Vec<f64>, u32)> = (0..m)
+            .into_par_iter()
+            .map(|k| build_module(&spec, seed, k))
+            .collect::<Result<_, _>>()?;
+        let used = spec.used();
+        let mut features = Matrix::zeros(used, m);
+        let mut attempts = Vec::with_capacity(m);
+        for (k, (col, a)) in cols.into_iter().enumerate() {
+            for (t, v) in col.into_iter().enumerate() {
+                features.set(t, k, v);
+            }
+            attempts.push(a);
+        }
+        Ok(Self { spec, seed, features, attempts })
+    }
+
+    /// The features: used window × M (600 × 800 at the defaults).
+    pub fn features(&self) -> &Matrix {
+        &self.features
+    }
+
+    /// Candidates redrawn in all (rejected draws, summed over modules).
+    pub fn resampled(&self) -> usize {
+        self.attempts.iter().map(|&a| a as usize - 1).sum()
+    }
+
+    /// Modules that needed at least one redraw.
+    pub fn modules_resampled(&self) -> usize {
+        self.attempts.iter().filter(|&&a| a > 1).count()
+    }
+
+    /// The cache key: SHA-256 over the format version, the config (JSON) and the seed.
+    pub fn cache_key(spec: &RebasicsSpec, seed: u64) -> String {
+        let json = serde_json::to_string(spec).unwrap_or_default();
+        let mut h = sha2::Sha256::new();
+        h.update(format!("purkinje-rebasics v{CACHE_FORMAT_VERSION}\n{json}\nseed={seed}\n"));
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    fn cache_paths(spec: &RebasicsSpec, seed: u64, dir: &Path) -> (PathBuf, PathBuf) {
+        let key = Self::cache_key(spec, seed);
+        let stem = format!("rebasics-{}", &key[..32]);
+        (dir.join(format!("{stem}.npy")), dir.join(format!("{stem}.json")))
+    }
+
+    /// Loads the ensemble from `cache_dir` when an entry for this config and seed exists,
+    /// else builds and stores it (atomic writes; features first, the metadata last, so a
+    /// half-written entry is never taken). Returns `(ensemble, hit)`.
+    pub fn build_cached(
+        spec: impl Into<RebasicsSpec>,
+        seed: u64,
+        cache_dir: &Path,
+    ) -> Result<(Self, bool), ReservoirError> {
+        let spec: RebasicsSpec = spec.into();
+        spec.validate()?;
+        let (npy, meta_path) = Self::cache_paths(&spec, seed, cache_dir);
+        if meta_path.exists() && npy.exists() {
+            let bad =
+                |problem: String| ReservoirError::CacheFormat { path: meta_path.clone(), problem };
+            let text = std::fs::read_to_string(&meta_path).map_err(|e| bad(e.to_string()))?;
+            let meta: CacheMeta = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+            if meta.format_version == CACHE_FORMAT_VERSION && meta.spec == spec && meta.seed == seed
+            {
+                let features = Matrix::read_npy(&npy)?;
+                if features.rows != spec.used()
+                    || features.cols != spec.modules()
+                    || meta.attempts.len() != spec.modules()
+                {
+                    return Err(bad(format!(
+                        "features are {} x {}, expected {} x {}",
+                        features.rows,
+                        features.cols,
+                        spec.used(),
+                        spec.modules()
+                    )));
+                }
+                return Ok((Self { spec, seed, features, attempts: meta.attempts }, true));
+            }
+        }
+        let built = Self::build(spec, seed)?;
+        built.features.write_npy(&npy)?;
+        let meta = CacheMeta {
+            format_version: CACHE_FORMAT_VERSION,
+            spec: built.spec.clone(),
+            seed,
+            attempts: built.attempts.clone(),
+        };
+        purkinje_core::io::write_json(&meta_path, &meta)?;
+        Ok((built, false))
+    }
+}
+
+fn build_module(
+    spec: &RebasicsSpec,
+    seed: u64,
+    k: usize,
+) -> Result<(Vec<f64>, u32), ReservoirError> {
+    let (kind, max, measure, threshold) = match spec {
+        RebasicsSpec::Thesis(c) => ("rebasics", c.max_attempts, "std", c.min_std),
+        RebasicsSpec::Kawai(c) => {
+            ("rebasics-kawai", c.max_attempts, "peak-to-peak", c.min_peak_to_peak)
+        }
+    };
+    let mut best = f64::NEG_INFINITY;
+    for a in 0..max {
+        let mut r = rng(candidate_seed(seed, kind, k, a));
+        let c = match spec {
+            RebasicsSpec::Thesis(cfg) => thesis_candidate(cfg, &mut r)?,
+            RebasicsSpec::Kawai(cfg) => kawai_candidate(cfg, &mut r)?,
+        };
+        if c.accepted {
+            return Ok((c.output, a + 1));
+        }
+        best = best.max(c.measure);
+    }
+    Err(ReservoirError::Exhausted { module: k, attempts: max, measure, best, threshold })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> RebasicsConfig {
+        RebasicsConfig { modules: 4, ..Default::default() }
+    }
+
+    #[test]
+    fn accepted_modules_vary_enough_and_are_finite() {
+        let r = Rebasics::build(&small(), 11).unwrap();
+        let f = r.features();
+        assert_eq!((f.rows, f.cols), (600, 4));
+        assert!(f.is_finite());
+        for k in 0..4 {
+            assert!(std_dev(&f.col(k)) >= 0.05, "module {k}");
+        }
+        assert_eq!(r.resampled(), r.attempts.iter().map(|a| *a as usize - 1).sum::<usize>());
+    }
+
+    #[test]
+    fn exact_settling_shortcut_changes_nothing() {
+        // Simulating every step and the shortcut (bit-identical fixed point) agree exactly.
+        // g = 0.3 contracts onto a fixed point well inside the run, g = 1.2 mostly does not.
+        let mut settled = 0;
+        for (g, a) in (0..10).map(|a| (0.3, a)).chain((0..10).map(|a| (1.2, a))) {
+            let cfg = RebasicsConfig { modules: 1, spectral_radius: g, ..Default::default() };
+            let never = RebasicsConfig { settle_tolerance: -1.0, ..cfg.clone() };
+            let s = candidate_seed(5, "rebasics", 0, a);
+            let fast = thesis_candidate(&cfg, &mut rng(s)).unwrap();
+            let slow = thesis_candidate(&never, &mut rng(s)).unwrap();
+            assert_eq!(fast.output, slow.output, "attempt {a}");
+            assert_eq!(fast.accepted, slow.accepted);
+            settled += usize::from(fast.settled_at.is_some());
+        }
+        assert!(settled > 0, "no candidate reached a fixed point: the shortcut is untested");
+    }
+
+    #[test]
+    fn cap_on_attempts_is_a_clear_error() {
+        let cfg =
+            RebasicsConfig { modules: 2, min_std: 10.0, max_attempts: 3, ..Default::default() };
+        let err = Rebasics::build(&cfg, 1).unwrap_err();
+        assert!(matches!(err, ReservoirError::Exhausted { module: _, attempts: 3, .. }), "{err}");
+        assert!(err.to_string().contains("max_attempts"));
+    }
+
+    #[test]
+    fn kawai_flavour_builds() {
+        let cfg = KawaiRebasicsConfig { modules: 3, used_samples: 120, ..Default::default() };
+        let r = Rebasics::build(&cfg, 2).unwrap();
+        let f = r.features();
+        assert_eq!((f.rows, f.cols), (120, 3));
+        assert!(f.is_finite());
+        for k in 0..3 {
+            let c = f.col(k);
+            let ptp = c.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+                - c.iter().cloned().fold(f64::INFINITY, f64::min);
+            assert!(ptp > 0.5);
+            assert!(c.iter().all(|v| v.abs() <= 1.0));
+        }
+    }
+
+    #[test]
+    fn cache_hits_on_second_build_and_misses_on_other_seed() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = RebasicsConfig { modules: 3, ..Default::default() };
+        let (a, hit) = Rebasics::build_cached(&cfg, 4, dir.path()).unwrap();
+        assert!(!hit);
+        let (b, hit) = Rebasics::build_cached(&cfg, 4, dir.path()).unwrap();
+        assert!(hit);
+        assert_eq!(a, b);
+        let (_, hit) = Rebasics::build_cached(&cfg, 5, dir.path()).unwrap();
+        assert!(!hit);
+        assert_ne!(
+            Rebasics::cache_key(&(&cfg).into(), 4),
+            Rebasics::cache_key(
+                &(&RebasicsConfig { spectral_radius: 1.1, ..cfg.clone() }).into(),
+                4
+            )
+        );
+    }
+}

@@ -1,0 +1,86 @@
+//! Integration tests of the ensemble contracts: determinism across thread counts, module
+//! independence from M, and reBASICS selection.
+
+use purkinje_core::Matrix;
+use purkinje_reservoir::rebasics::std_dev;
+use purkinje_reservoir::{EsnEnsemble, EsnEnsembleConfig, Rebasics, RebasicsConfig};
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
+}
+
+fn bits(m: &Matrix) -> Vec<u64> {
+    m.data.iter().map(|v| v.to_bits()).collect()
+}
+
+fn input() -> Matrix {
+    let rows: Vec<Vec<f64>> =
+        (0..80).map(|t| vec![(t as f64 * 0.2).sin(), (t as f64 * 0.05).cos() * 0.5]).collect();
+    Matrix::from_rows(&rows).unwrap()
+}
+
+#[test]
+fn esn_features_bit_identical_for_1_and_2_threads() {
+    let cfg = EsnEnsembleConfig { modules: 6, neurons: 40, ..Default::default() };
+    let a = in_pool(1, || EsnEnsemble::build(&cfg, 9).unwrap().features(&input()).unwrap());
+    let b = in_pool(2, || EsnEnsemble::build(&cfg, 9).unwrap().features(&input()).unwrap());
+    assert_eq!(bits(&a), bits(&b));
+}
+
+#[test]
+fn rebasics_bit_identical_for_1_and_2_threads() {
+    let cfg = RebasicsConfig { modules: 6, ..Default::default() };
+    let a = in_pool(1, || Rebasics::build(&cfg, 3).unwrap());
+    let b = in_pool(2, || Rebasics::build(&cfg, 3).unwrap());
+    assert_eq!(bits(a.features()), bits(b.features()));
+    assert_eq!(a.attempts, b.attempts);
+}
+
+#[test]
+fn module_k_does_not_change_when_m_grows() {
+    let small = RebasicsConfig { modules: 3, ..Default::default() };
+    let big = RebasicsConfig { modules: 7, ..Default::default() };
+    let a = Rebasics::build(&small, 21).unwrap();
+    let b = Rebasics::build(&big, 21).unwrap();
+    for k in 0..3 {
+        assert_eq!(a.features().col(k), b.features().col(k), "module {k}");
+        assert_eq!(a.attempts[k], b.attempts[k]);
+    }
+    let e3 = EsnEnsembleConfig { modules: 2, neurons: 20, ..Default::default() };
+    let e5 = EsnEnsembleConfig { modules: 5, ..e3.clone() };
+    let fa = EsnEnsemble::build(&e3, 1).unwrap().features(&input()).unwrap();
+    let fb = EsnEnsemble::build(&e5, 1).unwrap().features(&input()).unwrap();
+    for k in 0..2 {
+        assert_eq!(fa.col(k), fb.col(k));
+    }
+}
+
+#[test]
+fn rebasics_after_resampling_no_module_below_threshold_and_sparse_works() {
+    for p in [1.0, 0.1] {
+        let cfg = RebasicsConfig { modules: 8, connectivity: p, ..Default::default() };
+        let r = Rebasics::build(&cfg, 77).unwrap();
+        assert!(r.features().is_finite());
+        for k in 0..8 {
+            assert!(std_dev(&r.features().col(k)) >= 0.05, "p={p} module {k}");
+        }
+    }
+}
+
+#[test]
+fn different_seeds_differ() {
+    let cfg = RebasicsConfig { modules: 2, ..Default::default() };
+    let a = Rebasics::build(&cfg, 1).unwrap();
+    let b = Rebasics::build(&cfg, 2).unwrap();
+    assert_ne!(a.features(), b.features());
+}
+
+/// The thesis's full reBASICS: 800 × 100 (~60 000 candidates). Long: run with
+/// `cargo test -p purkinje-reservoir --release -- --ignored`.
+#[test]
+#[ignore]
+fn full_thesis_rebasics_builds() {
+    let r = Rebasics::build(&RebasicsConfig::default(), 0).unwrap();
+    assert_eq!((r.features().rows, r.features().cols), (600, 800));
+    assert!(r.features().is_finite());
+}
