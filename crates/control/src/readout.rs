@@ -1,0 +1,498 @@
+//! The linear readout `c(t) = W_out R(t)` and its learners.
+//!
+//! Units and normalisation. The readout works in normalised units so one learning rate
+//! serves pixels and joint percent alike:
+//!
+//! - features: each column of R (T × M) is divided by `√M · rms(column)`, so a normalised
+//!   feature row r̃(t) has mean squared norm 1 whatever M and the reservoir's scale
+//!   ([`FeatureScaling`]);
+//! - outputs: the two pixel outputs are divided by one scale s_px and the four angle outputs
+//!   by one scale s_pct (by default the RMS of the MLP-only movement's errors, floored), so a
+//!   normalised target is of order 1 ([`OutputScaling`]).
+//!
+//! Batch learners see the normal-equation form: with G = R̃ᵀR̃/T and b_k = R̃ᵀz_k/T, the loss
+//! of output k is `L_k(w) = wᵀG w − 2 b_kᵀw + z_kᵀz_k/T` (plus `μ wᵀH w` with
+//! H = DᵀD/(T−1), D the neighbouring-difference operator, for the angle outputs when a
+//! smoothness penalty μ is set). Adam descends it for E epochs (full batch, its state
+//! carried over); ridge solves `(G + μH + λI) w = b_k` by Cholesky.
+
+use purkinje_core::Matrix;
+use serde::{Deserialize, Serialize};
+
+/// Outputs of the readout: x, y in px, then J1..J4 in %.
+pub const N_OUT: usize = 6;
+/// Output rows of the pixel (input) path.
+pub const PX_ROWS: std::ops::Range<usize> = 0..2;
+/// Output rows of the angle path.
+pub const ANGLE_ROWS: std::ops::Range<usize> = 2..6;
+
+/// Per-column feature scaling (fitted once, kept in the saved state).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeatureScaling {
+    /// Multiplier of each raw feature column (1 / (√M · rms)).
+    pub col_scale: Vec<f64>,
+    /// Whether a constant bias column (1) is appended before scaling.
+    pub bias: bool,
+}
+
+impl FeatureScaling {
+    /// Fits the scaling to a raw T × M feature matrix (a column of zeros keeps scale 1/√M).
+    pub fn fit(raw: &Matrix, bias: bool) -> Self {
+        let m = raw.cols + usize::from(bias);
+        let root_m = (m.max(1) as f64).sqrt();
+        let t = raw.rows.max(1) as f64;
+        let mut sq = vec![0.0; raw.cols];
+        for r in 0..raw.rows {
+            for (s, v) in sq.iter_mut().zip(raw.row(r)) {
+                *s += v * v;
+            }
+        }
+        let mut col_scale: Vec<f64> = sq
+            .iter()
+            .map(|s| {
+                let rms = (s / t).sqrt();
+                if rms > 1e-12 && rms.is_finite() { 1.0 / (root_m * rms) } else { 1.0 / root_m }
+            })
+            .collect();
+        if bias {
+            col_scale.push(1.0 / root_m);
+        }
+        Self { col_scale, bias }
+    }
+
+    /// Number of normalised features (M, plus one with a bias).
+    pub fn n_features(&self) -> usize {
+        self.col_scale.len()
+    }
+
+    /// The normalised T × M' matrix R̃.
+    pub fn apply(&self, raw: &Matrix) -> Matrix {
+        let m = self.col_scale.len();
+        let mut out = Matrix::zeros(raw.rows, m);
+        for r in 0..raw.rows {
+            let src = raw.row(r);
+            let dst = out.row_mut(r);
+            for c in 0..raw.cols.min(m) {
+                dst[c] = src[c] * self.col_scale[c];
+            }
+            if self.bias {
+                dst[m - 1] = self.col_scale[m - 1];
+            }
+        }
+        out
+    }
+}
+
+/// Scales of the six outputs (physical unit per normalised unit).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OutputScaling {
+    /// px per normalised unit of the two pixel outputs.
+    pub px: f64,
+    /// % per normalised unit of the four angle outputs.
+    pub pct: f64,
+}
+
+impl OutputScaling {
+    /// The scale of output row k.
+    pub fn of(&self, k: usize) -> f64 {
+        if PX_ROWS.contains(&k) { self.px } else { self.pct }
+    }
+}
+
+/// Adam's hyper-parameters (normalised units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdamParams {
+    /// Step size per epoch, in normalised weight units (default 0.1). Measured on unit-scale
+    /// targets: with 0.1, 50 epochs take a toy 25-feature fit to 0.2–3 % of its initial loss and
+    /// a 200-module reBASICS-like fit of a trajectory-shaped target to 23 % (5 % after 100); 0.001
+    /// (Keras' default, the thesis) barely moves W_out in 50 epochs.
+    pub learning_rate: f64,
+    /// First-moment decay (default 0.9).
+    pub beta1: f64,
+    /// Second-moment decay (default 0.999).
+    pub beta2: f64,
+    /// Denominator guard (default 1e-8).
+    pub epsilon: f64,
+}
+
+impl Default for AdamParams {
+    fn default() -> Self {
+        Self { learning_rate: 0.1, beta1: 0.9, beta2: 0.999, epsilon: 1e-8 }
+    }
+}
+
+/// Adam's state for a 6 × M weight matrix; carried over between training steps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AdamState {
+    /// First moments (6 × M row-major).
+    pub m: Vec<f64>,
+    /// Second moments (6 × M row-major).
+    pub v: Vec<f64>,
+    /// Adam steps taken per output row (rows of a paused path do not advance).
+    pub t: [u64; N_OUT],
+}
+
+impl AdamState {
+    /// Zero state for M features.
+    pub fn new(m: usize) -> Self {
+        Self { m: vec![0.0; N_OUT * m], v: vec![0.0; N_OUT * m], t: [0; N_OUT] }
+    }
+}
+
+/// The Gram form of one feature matrix: G = R̃ᵀR̃/T and, for the smoothness penalty,
+/// H = DᵀD/(T−1) with D R̃ the neighbouring differences.
+#[derive(Debug, Clone)]
+pub struct Gram {
+    /// M.
+    pub m: usize,
+    /// T.
+    pub t: usize,
+    /// G, M × M row-major (symmetric).
+    pub g: Vec<f64>,
+    /// H, M × M row-major (symmetric), when computed.
+    pub h: Option<Vec<f64>>,
+}
+
+fn syrk_into(out: &mut [f64], m: usize, rows: impl Iterator<Item = Vec<f64>>, scale: f64) {
+    // upper triangle, then mirror
+    for r in rows {
+        for i in 0..m {
+            let ri = r[i] * scale;
+            if ri == 0.0 {
+                continue;
+            }
+            let row = &mut out[i * m + i..(i + 1) * m];
+            for (o, rj) in row.iter_mut().zip(&r[i..]) {
+                *o += ri * rj;
+            }
+        }
+    }
+    for i in 0..m {
+        for j in 0..i {
+            out[i * m + j] = out[j * m + i];
+        }
+    }
+}
+
+impl Gram {
+    /// G (and H when `with_smoothness`) of a normalised T × M matrix.
+    pub fn new(r: &Matrix, with_smoothness: bool) -> Self {
+        let (t, m) = (r.rows, r.cols);
+        let mut g = vec![0.0; m * m];
+        syrk_into(&mut g, m, (0..t).map(|i| r.row(i).to_vec()), 1.0 / t.max(1) as f64);
+        let h = with_smoothness.then(|| {
+            let mut h = vec![0.0; m * m];
+            let diffs =
+                (1..t).map(|i| r.row(i).iter().zip(r.row(i - 1)).map(|(a, b)| a - b).collect());
+            syrk_into(&mut h, m, diffs, 1.0 / (t.max(2) - 1) as f64);
+            h
+        });
+        Self { m, t, g, h }
+    }
+
+    /// b = R̃ᵀ z / T for a target column z (length T).
+    pub fn rhs(r: &Matrix, z: &[f64]) -> Vec<f64> {
+        let mut b = vec![0.0; r.cols];
+        for (t, zt) in z.iter().enumerate() {
+            for (bi, ri) in b.iter_mut().zip(r.row(t)) {
+                *bi += ri * zt;
+            }
+        }
+        let inv = 1.0 / z.len().max(1) as f64;
+        b.iter_mut().for_each(|x| *x *= inv);
+        b
+    }
+
+    /// (G + μH) w.
+    fn apply(&self, w: &[f64], mu: f64, out: &mut [f64]) {
+        let m = self.m;
+        for i in 0..m {
+            let gi = &self.g[i * m..(i + 1) * m];
+            let mut s: f64 = gi.iter().zip(w).map(|(a, b)| a * b).sum();
+            if mu > 0.0 {
+                if let Some(h) = &self.h {
+                    s += mu * h[i * m..(i + 1) * m].iter().zip(w).map(|(a, b)| a * b).sum::<f64>();
+                }
+            }
+            out[i] = s;
+        }
+    }
+
+    /// The loss `wᵀ(G+μH)w − 2bᵀw + zz` (zz = zᵀz/T).
+    pub fn loss(&self, w: &[f64], b: &[f64], zz: f64, mu: f64) -> f64 {
+        let mut gw = vec![0.0; self.m];
+        self.apply(w, mu, &mut gw);
+        let wgw: f64 = w.iter().zip(&gw).map(|(a, b)| a * b).sum();
+        let bw: f64 = w.iter().zip(b).map(|(a, b)| a * b).sum();
+        wgw - 2.0 * bw + zz
+    }
+}
+
+/// One output row's regression problem.
+#[derive(Debug, Clone)]
+pub struct RowProblem {
+    /// Output row k (0..6).
+    pub k: usize,
+    /// b_k = R̃ᵀ z_k / T.
+    pub b: Vec<f64>,
+    /// z_kᵀ z_k / T.
+    pub zz: f64,
+    /// Smoothness weight for this row (0 for the pixel rows).
+    pub mu: f64,
+}
+
+/// Runs `epochs` full-batch Adam steps on the given rows of `w` (6 × M row-major).
+pub fn adam_epochs(
+    gram: &Gram,
+    w: &mut [f64],
+    state: &mut AdamState,
+    params: &AdamParams,
+    rows: &[RowProblem],
+    epochs: usize,
+) {
+    let m = gram.m;
+    let mut grad = vec![0.0; m];
+    for p in rows {
+        let k = p.k;
+        let wk = &mut w[k * m..(k + 1) * m];
+        let mk = &mut state.m[k * m..(k + 1) * m];
+        let vk = &mut state.v[k * m..(k + 1) * m];
+        for _ in 0..epochs {
+            gram.apply(wk, p.mu, &mut grad);
+            state.t[k] += 1;
+            let t = state.t[k] as i32;
+            let c1 = 1.0 - params.beta1.powi(t);
+            let c2 = 1.0 - params.beta2.powi(t);
+            for i in 0..m {
+                let g = 2.0 * (grad[i] - p.b[i]);
+                mk[i] = params.beta1 * mk[i] + (1.0 - params.beta1) * g;
+                vk[i] = params.beta2 * vk[i] + (1.0 - params.beta2) * g * g;
+                let mhat = mk[i] / c1;
+                let vhat = vk[i] / c2;
+                wk[i] -= params.learning_rate * mhat / (vhat.sqrt() + params.epsilon);
+            }
+        }
+    }
+}
+
+/// Why a linear solve failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    /// The matrix is not positive definite (pivot at `index` was `pivot`).
+    #[error("matrix not positive definite: pivot {index} is {pivot} (raise the ridge λ)")]
+    NotPositiveDefinite {
+        /// Row of the failing pivot.
+        index: usize,
+        /// Its value.
+        pivot: f64,
+    },
+}
+
+/// A lower Cholesky factor L (A = L Lᵀ), n × n row-major.
+#[derive(Debug, Clone)]
+pub struct Cholesky {
+    n: usize,
+    l: Vec<f64>,
+}
+
+impl Cholesky {
+    /// Factors the symmetric positive-definite `a` (n × n row-major).
+    pub fn new(a: &[f64], n: usize) -> Result<Self, SolveError> {
+        let mut l = vec![0.0; n * n];
+        for j in 0..n {
+            let lj = l[j * n..j * n + j].to_vec();
+            let d = a[j * n + j] - lj.iter().map(|x| x * x).sum::<f64>();
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(SolveError::NotPositiveDefinite { index: j, pivot: d });
+            }
+            let djj = d.sqrt();
+            l[j * n + j] = djj;
+            for i in j + 1..n {
+                let li = &l[i * n..i * n + j];
+                let s: f64 = li.iter().zip(&lj).map(|(a, b)| a * b).sum();
+                l[i * n + j] = (a[i * n + j] - s) / djj;
+            }
+        }
+        Ok(Self { n, l })
+    }
+
+    /// Solves A x = b.
+    pub fn solve(&self, b: &[f64]) -> Vec<f64> {
+        let n = self.n;
+        let mut y = b.to_vec();
+        for i in 0..n {
+            let s: f64 = self.l[i * n..i * n + i].iter().zip(&y[..i]).map(|(a, b)| a * b).sum();
+            y[i] = (y[i] - s) / self.l[i * n + i];
+        }
+        for i in (0..n).rev() {
+            let mut s = 0.0;
+            for j in i + 1..n {
+                s += self.l[j * n + i] * y[j];
+            }
+            y[i] = (y[i] - s) / self.l[i * n + i];
+        }
+        y
+    }
+}
+
+/// Factors `G + μH + λI` for the ridge solution.
+pub fn ridge_factor(gram: &Gram, mu: f64, lambda: f64) -> Result<Cholesky, SolveError> {
+    let m = gram.m;
+    let mut a = gram.g.clone();
+    if mu > 0.0 {
+        if let Some(h) = &gram.h {
+            a.iter_mut().zip(h).for_each(|(x, y)| *x += mu * y);
+        }
+    }
+    for i in 0..m {
+        a[i * m + i] += lambda;
+    }
+    Cholesky::new(&a, m)
+}
+
+/// `W r` for output row k.
+pub fn row_dot(w: &[f64], m: usize, k: usize, r: &[f64]) -> f64 {
+    w[k * m..(k + 1) * m].iter().zip(r).map(|(a, b)| a * b).sum()
+}
+
+/// LMS (Tan et al. 2022, eq. 2.7, DESIGN.md signs): `w_k += η e_k r̃` (e_k normalised).
+pub fn lms_update(w: &mut [f64], m: usize, k: usize, r: &[f64], e_norm: f64, rate: f64) {
+    let s = rate * e_norm;
+    w[k * m..(k + 1) * m].iter_mut().zip(r).for_each(|(wi, ri)| *wi += s * ri);
+}
+
+/// Sign-Hebbian with cubic decay (Kalidindi et al. 2019, eq. 2.6, DESIGN.md signs):
+/// `w_k += η r̃ sign(e_k) − λ w_k³`.
+pub fn hebbian_update(
+    w: &mut [f64],
+    m: usize,
+    k: usize,
+    r: &[f64],
+    e_norm: f64,
+    rate: f64,
+    decay: f64,
+) {
+    let s = if e_norm > 0.0 {
+        rate
+    } else if e_norm < 0.0 {
+        -rate
+    } else {
+        0.0
+    };
+    w[k * m..(k + 1) * m].iter_mut().zip(r).for_each(|(wi, ri)| *wi += s * ri - decay * wi.powi(3));
+}
+
+/// RLS / FORCE state: P (M × M), P₀ = I/δ.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rls {
+    /// M.
+    pub m: usize,
+    /// P, M × M row-major.
+    pub p: Vec<f64>,
+}
+
+impl Rls {
+    /// P₀ = I / delta.
+    pub fn new(m: usize, delta: f64) -> Self {
+        let mut p = vec![0.0; m * m];
+        for i in 0..m {
+            p[i * m + i] = 1.0 / delta;
+        }
+        Self { m, p }
+    }
+
+    /// One RLS step on feature row r: updates P and returns the gain k = P r / (1 + rᵀ P r);
+    /// the caller then moves each active row by `w_k += e_k · gain`.
+    pub fn gain(&mut self, r: &[f64]) -> Vec<f64> {
+        let m = self.m;
+        let mut pr = vec![0.0; m];
+        for (i, pri) in pr.iter_mut().enumerate() {
+            *pri = self.p[i * m..(i + 1) * m].iter().zip(r).map(|(a, b)| a * b).sum();
+        }
+        let denom = 1.0 + r.iter().zip(&pr).map(|(a, b)| a * b).sum::<f64>();
+        let k: Vec<f64> = pr.iter().map(|x| x / denom).collect();
+        for i in 0..m {
+            let ki = k[i];
+            let row = &mut self.p[i * m..(i + 1) * m];
+            for (pij, prj) in row.iter_mut().zip(&pr) {
+                *pij -= ki * prj;
+            }
+        }
+        k
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn features(t: usize, m: usize) -> Matrix {
+        let mut r = Matrix::zeros(t, m);
+        for i in 0..t {
+            for j in 0..m {
+                let f = 0.01 + 0.013 * j as f64;
+                r.set(i, j, 3.0 * (f * i as f64 + j as f64).sin() + 0.5);
+            }
+        }
+        r
+    }
+
+    #[test]
+    fn scaling_gives_unit_mean_squared_row_norm() {
+        let r = FeatureScaling::fit(&features(100, 7), false).apply(&features(100, 7));
+        let mean_sq: f64 =
+            (0..100).map(|i| r.row(i).iter().map(|x| x * x).sum::<f64>()).sum::<f64>() / 100.0;
+        assert!((mean_sq - 1.0).abs() < 1e-9, "{mean_sq}");
+        let s = FeatureScaling::fit(&features(10, 3), true);
+        assert_eq!(s.apply(&features(10, 3)).cols, 4);
+    }
+
+    #[test]
+    fn cholesky_solves_normal_equations() {
+        let r = FeatureScaling::fit(&features(80, 12), false).apply(&features(80, 12));
+        let g = Gram::new(&r, true);
+        let z: Vec<f64> = (0..80).map(|t| (t as f64 * 0.05).cos()).collect();
+        let b = Gram::rhs(&r, &z);
+        let lambda = 1e-3;
+        let w = ridge_factor(&g, 0.5, lambda).unwrap().solve(&b);
+        // residual of (G + μH + λI) w = b
+        let mut gw = vec![0.0; 12];
+        g.apply(&w, 0.5, &mut gw);
+        for i in 0..12 {
+            assert!((gw[i] + lambda * w[i] - b[i]).abs() < 1e-9);
+        }
+        assert!(Cholesky::new(&[1.0, 2.0, 2.0, 1.0], 2).is_err());
+    }
+
+    #[test]
+    fn adam_approaches_the_least_squares_loss() {
+        let r = FeatureScaling::fit(&features(200, 20), false).apply(&features(200, 20));
+        let g = Gram::new(&r, false);
+        let z: Vec<f64> = (0..200).map(|t| (t as f64 * 0.03).sin() + 0.3).collect();
+        let b = Gram::rhs(&r, &z);
+        let zz = z.iter().map(|x| x * x).sum::<f64>() / 200.0;
+        let wr = ridge_factor(&g, 0.0, 1e-9).unwrap().solve(&b);
+        let best = g.loss(&wr, &b, zz, 0.0);
+        let mut w = vec![0.0; N_OUT * 20];
+        let mut st = AdamState::new(20);
+        let p = vec![RowProblem { k: 3, b: b.clone(), zz, mu: 0.0 }];
+        adam_epochs(&g, &mut w, &mut st, &AdamParams::default(), &p, 500);
+        let got = g.loss(&w[60..80], &b, zz, 0.0);
+        assert!(got < 0.05 * zz, "adam loss {got} vs zz {zz}, ridge {best}");
+        assert!(w[..60].iter().all(|x| *x == 0.0), "other rows untouched");
+        assert_eq!(st.t, [0, 0, 0, 500, 0, 0]);
+    }
+
+    #[test]
+    fn rls_gain_matches_sherman_morrison() {
+        let mut rls = Rls::new(3, 2.0);
+        let r = [1.0, 0.5, -1.0];
+        let k = rls.gain(&r);
+        // P0 = I/2: k = r/2 / (1 + |r|²/2)
+        let n2 = 1.0 + 0.25 + 1.0;
+        for i in 0..3 {
+            assert!((k[i] - r[i] / 2.0 / (1.0 + n2 / 2.0)).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,316 @@
+//! The cerebellar loop on toy plants: the sign conventions of both paths, every learner,
+//! the ILC baseline on a delayed plant, the divergence guard, resume.
+
+use purkinje_control::cerebellum::{
+    CerebellarLoop, Learner, LoopConfig, LoopState, Paths, Schedule, StopReason,
+};
+use purkinje_control::movement::MovementTiming;
+use purkinje_control::target::Target;
+use purkinje_core::{Joints, Matrix, Observation, Pixel, Robot, RobotError};
+
+const T: usize = 240;
+
+/// Forward kinematics of the toy arm: a linear map from J1, J2 to pixels.
+fn fk(j: &Joints) -> Pixel {
+    Pixel::new(4.0 * j[0] + 0.5 * j[2], 3.0 * j[1] - 0.5 * j[3])
+}
+
+/// The exact inverse of `fk` with J3 = J4 = 50.
+fn ik(y: Pixel) -> Joints {
+    Joints([(y.x - 25.0) / 4.0, (y.y + 25.0) / 3.0, 50.0, 50.0])
+}
+
+/// A toy robot: joints reach `command + joint_offset` after `delay` ticks; the pixel is
+/// `fk(joints) + pixel_offset`.
+struct Toy {
+    tick: u64,
+    last: Joints,
+    queue: Vec<Joints>,
+    delay: usize,
+    joint_offset: Joints,
+    pixel_offset: Pixel,
+    joints: Joints,
+}
+
+impl Toy {
+    fn new(delay: usize, joint_offset: Joints, pixel_offset: Pixel) -> Self {
+        Self {
+            tick: 0,
+            last: Joints::home(),
+            queue: Vec::new(),
+            delay,
+            joint_offset,
+            pixel_offset,
+            joints: Joints::home(),
+        }
+    }
+}
+
+impl Robot for Toy {
+    fn step(&mut self, command: Joints) -> Result<Observation, RobotError> {
+        let c = command.clamped_command();
+        self.last = c;
+        self.tick += 1;
+        self.queue.push(c);
+        if self.queue.len() > self.delay {
+            let c = self.queue.remove(0);
+            for j in 0..4 {
+                self.joints[j] = c[j] + self.joint_offset[j];
+            }
+        }
+        let p = fk(&self.joints);
+        Ok(Observation {
+            tick: self.tick,
+            joints_pct: self.joints,
+            pixel: Some(Pixel::new(p.x + self.pixel_offset.x, p.y + self.pixel_offset.y)),
+            depth_mm: None,
+        })
+    }
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+    fn last_command(&self) -> Joints {
+        self.last
+    }
+    fn name(&self) -> &str {
+        "toy"
+    }
+}
+
+fn target() -> Target {
+    Target::new(
+        (0..T)
+            .map(|t| {
+                let ph = 2.0 * std::f64::consts::PI * t as f64 / 120.0;
+                let j = Joints([50.0 + 20.0 * ph.cos(), 50.0 + 20.0 * ph.sin(), 50.0, 50.0]);
+                fk(&j)
+            })
+            .collect(),
+    )
+    .unwrap()
+}
+
+/// Reservoir-like features: a constant, and sines/cosines of the loop's harmonics.
+fn features() -> Matrix {
+    let mut cols = vec![];
+    for h in 1..=12 {
+        cols.push(h);
+    }
+    let m = 1 + 2 * cols.len();
+    let mut r = Matrix::zeros(T, m);
+    for t in 0..T {
+        r.set(t, 0, 0.7);
+        for (i, h) in cols.iter().enumerate() {
+            let ph = 2.0 * std::f64::consts::PI * (*h as f64) * t as f64 / 120.0;
+            r.set(t, 1 + 2 * i, ph.sin());
+            r.set(t, 2 + 2 * i, ph.cos());
+        }
+    }
+    r
+}
+
+fn fast() -> LoopConfig {
+    LoopConfig {
+        timing: MovementTiming { settle_ticks: 5, rest_ticks: 5 },
+        max_steps: 8,
+        patience: 3,
+        ..LoopConfig::default()
+    }
+}
+
+fn run(config: LoopConfig, robot: &mut Toy) -> CerebellarLoop {
+    let mut l = CerebellarLoop::new(config, target()).unwrap();
+    if l.needs_features() {
+        l.set_features(&features()).unwrap();
+    }
+    l.run(robot, ik, |_, _| Ok(())).unwrap();
+    l
+}
+
+fn mses(l: &CerebellarLoop) -> Vec<f64> {
+    l.state().log.iter().map(|s| s.mse_px2).collect()
+}
+
+#[test]
+fn input_path_corrects_a_constant_pixel_offset() {
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let l = run(LoopConfig { paths: Paths::Input, ..fast() }, &mut robot);
+    let m = mses(&l);
+    assert!((m[0] - 650.0).abs() < 1.0, "{m:?}");
+    let best = l.state().best.as_ref().unwrap();
+    assert!(best.mse_px2 < 0.01 * m[0], "{m:?}");
+    assert!(m[1..4].iter().any(|v| *v < 0.05 * m[0]), "within a few steps: {m:?}");
+}
+
+#[test]
+fn angle_path_corrects_a_constant_joint_offset() {
+    let mut robot = Toy::new(0, Joints([4.0, -3.0, 0.0, 0.0]), Pixel::default());
+    let l = run(LoopConfig { paths: Paths::Angle, ..fast() }, &mut robot);
+    let m = mses(&l);
+    assert!(m[0] > 100.0, "{m:?}");
+    assert!(m[1..4].iter().any(|v| *v < 0.05 * m[0]), "{m:?}");
+}
+
+#[test]
+fn wrong_sign_would_diverge_so_the_guard_fires_and_keeps_the_best() {
+    // a plant that inverts the pixel offset direction: y = −(fk) … emulate an unstable loop
+    // with a huge gain instead: κ = 30 over-corrects every step.
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let l = run(
+        LoopConfig {
+            paths: Paths::Input,
+            kappa: 30.0,
+            learner: Learner::Ridge,
+            max_steps: 20,
+            patience: 20,
+            ..fast()
+        },
+        &mut robot,
+    );
+    assert_eq!(l.state().stopped, Some(StopReason::Diverged), "{:?}", mses(&l));
+    let best = l.state().best.as_ref().unwrap();
+    assert_eq!(l.state().w, best.w, "ends on the best weights");
+    let last = *mses(&l).last().unwrap();
+    assert!(last > 3.0 * mses(&l)[0], "{last}");
+}
+
+#[test]
+fn ridge_and_adam_agree_after_enough_epochs() {
+    let mut r1 = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let mut r2 = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let cfg = LoopConfig { paths: Paths::Input, max_steps: 1, ..fast() };
+    let a = run(LoopConfig { epochs: 3000, ..cfg.clone() }, &mut r1);
+    let r = run(LoopConfig { learner: Learner::Ridge, ..cfg }, &mut r2);
+    let la = &a.state().log[0];
+    // Adam's loss reaches the ridge loss
+    assert!(la.fit_loss_after <= la.ridge_loss + 0.02 * la.fit_loss_before, "{la:?}");
+    let (ma, mr) = (mses(&a)[1], mses(&r)[1]);
+    assert!((ma - mr).abs() < 0.02 * mses(&a)[0], "adam {ma} ridge {mr}");
+}
+
+#[test]
+fn fifty_epochs_get_close_to_least_squares() {
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let l = run(LoopConfig { paths: Paths::Both, max_steps: 1, ..fast() }, &mut robot);
+    let s = &l.state().log[0];
+    assert!(s.fit_loss_after < 0.1 * s.fit_loss_before, "{s:?}");
+}
+
+#[test]
+fn each_online_learner_reduces_the_error() {
+    for learner in [Learner::Lms, Learner::Hebbian, Learner::Rls] {
+        let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+        let l =
+            run(LoopConfig { paths: Paths::Input, learner, max_steps: 6, ..fast() }, &mut robot);
+        let m = mses(&l);
+        let best = l.state().best.as_ref().unwrap().mse_px2;
+        assert!(best < 0.5 * m[0], "{learner:?}: {m:?}");
+    }
+}
+
+#[test]
+fn ilc_with_the_right_lead_converges_on_a_delayed_plant() {
+    let delay = 6;
+    let cfg = LoopConfig {
+        paths: Paths::Input,
+        learner: Learner::Ilc,
+        kappa: 0.5,
+        max_steps: 15,
+        patience: 15,
+        ..fast()
+    };
+    let mut robot = Toy::new(delay, Joints::splat(0.0), Pixel::new(10.0, 5.0));
+    let with_lead = run(LoopConfig { lead_ticks: delay, ..cfg.clone() }, &mut robot);
+    let m = mses(&with_lead);
+    assert!(m.last().unwrap() < &(0.05 * m[0]), "with lead: {m:?}");
+    let mut robot = Toy::new(delay, Joints::splat(0.0), Pixel::new(10.0, 5.0));
+    let auto = run(LoopConfig { auto_lead: true, ..cfg }, &mut robot);
+    assert_eq!(auto.state().lead_ticks, delay);
+    assert!(auto.state().best.as_ref().unwrap().mse_px2 < 0.05 * m[0]);
+}
+
+#[test]
+fn lead_helps_the_reservoir_loop_on_a_delayed_plant() {
+    let delay = 6;
+    let cfg = LoopConfig { paths: Paths::Input, kappa: 0.5, max_steps: 10, patience: 10, ..fast() };
+    let mut robot = Toy::new(delay, Joints::splat(0.0), Pixel::new(10.0, 5.0));
+    let led = run(LoopConfig { auto_lead: true, ..cfg }, &mut robot);
+    let m = mses(&led);
+    assert_eq!(led.state().lead_ticks, delay);
+    assert!(led.state().best.as_ref().unwrap().mse_px2 < 0.2 * m[0], "{m:?}");
+}
+
+#[test]
+fn schedules_train_one_path_at_a_time() {
+    use purkinje_control::cerebellum::Updated;
+    let mut robot = Toy::new(0, Joints([3.0, 0.0, 0.0, 0.0]), Pixel::new(10.0, 0.0));
+    let l = run(
+        LoopConfig { schedule: Schedule::Alternating, max_steps: 4, patience: 10, ..fast() },
+        &mut robot,
+    );
+    let u: Vec<Updated> = l.state().log.iter().map(|s| s.updated).collect();
+    assert_eq!(&u[..4], &[Updated::Input, Updated::Angle, Updated::Input, Updated::Angle]);
+    let mut robot = Toy::new(0, Joints([3.0, 0.0, 0.0, 0.0]), Pixel::new(10.0, 0.0));
+    let l = run(
+        LoopConfig {
+            schedule: Schedule::Sequential,
+            switch_patience: 1,
+            max_steps: 12,
+            patience: 10,
+            ..fast()
+        },
+        &mut robot,
+    );
+    let u: Vec<Updated> = l.state().log.iter().map(|s| s.updated).collect();
+    assert_eq!(u[0], Updated::Angle);
+    let first_input = u.iter().position(|x| *x == Updated::Input);
+    if let Some(i) = first_input {
+        assert!(u[i..].iter().all(|x| *x == Updated::Input || *x == Updated::None), "{u:?}");
+    }
+}
+
+#[test]
+fn resumed_loop_gives_identical_results() {
+    // run 6 steps straight; then 3 steps, save the state through JSON, rebuild the robot by
+    // replaying the saved commands, and continue.
+    let cfg = LoopConfig { paths: Paths::Both, max_steps: 5, patience: 10, ..fast() };
+    let mk = || Toy::new(2, Joints([2.0, -1.0, 0.0, 0.0]), Pixel::new(8.0, -4.0));
+    let mut robot = mk();
+    let full = run(cfg.clone(), &mut robot);
+
+    let mut robot = mk();
+    let mut l = CerebellarLoop::new(cfg.clone(), target()).unwrap();
+    l.set_features(&features()).unwrap();
+    let mut played = vec![];
+    for _ in 0..3 {
+        let out = l.step(&mut robot, ik).unwrap();
+        played.push(out.movement.commands.clone());
+    }
+    let json = serde_json::to_string(l.state()).unwrap();
+    let state: LoopState = serde_json::from_str(&json).unwrap();
+    let mut robot = mk();
+    for cmds in &played {
+        purkinje_control::movement::play(&mut robot, cmds, &cfg.timing).unwrap();
+    }
+    let mut resumed = CerebellarLoop::from_state(cfg, target(), state).unwrap();
+    resumed.set_features(&features()).unwrap();
+    resumed.run(&mut robot, ik, |_, _| Ok(())).unwrap();
+    assert_eq!(
+        serde_json::to_string(full.state()).unwrap(),
+        serde_json::to_string(resumed.state()).unwrap()
+    );
+}
+
+#[test]
+fn bad_settings_name_the_key() {
+    let err = CerebellarLoop::new(LoopConfig { kappa: -1.0, ..LoopConfig::default() }, target())
+        .unwrap_err();
+    assert!(err.to_string().contains("loop.kappa"), "{err}");
+    let err = CerebellarLoop::new(LoopConfig { epochs: 0, ..LoopConfig::default() }, target())
+        .unwrap_err();
+    assert!(err.to_string().contains("loop.epochs"), "{err}");
+    let mut l = CerebellarLoop::new(LoopConfig::default(), target()).unwrap();
+    assert!(
+        l.set_features(&Matrix::zeros(3, 4)).unwrap_err().to_string().contains("expected 240 rows")
+    );
+}
