@@ -28,6 +28,34 @@
 //! - [`thesis`]: the thesis's reported numbers with their sections ([`thesis::facts`]) and
 //!   [`thesis::check_findings`], which states from this run's MSE curves whether the thesis's
 //!   four findings hold, by fixed rules.
+//!
+//! ```
+//! use purkinje_report::doc::Figure;
+//! use purkinje_report::plot::{self, BarGroup, BarPlot, PlotSize};
+//! use purkinje_report::{Report, Thesis, VsTable};
+//!
+//! let dir = tempfile::tempdir()?;
+//! let bars = BarPlot {
+//!     title: "Best RMSE".into(),
+//!     y_label: "px".into(),
+//!     categories: vec!["MLP alone".into(), "reBASICS, both".into()],
+//!     groups: vec![BarGroup { values: vec![50.0, 42.5], errors: vec![1.0, 0.5], ..Default::default() }],
+//!     ..Default::default()
+//! };
+//! let files = plot::bars(&bars, &dir.path().join("plots/best_rmse"), PlotSize::default())?;
+//! let mut report = Report::new("A run");
+//! report
+//!     .section("Results")
+//!     .figure(Figure::from_plot(&files, dir.path(), "Best RMSE per condition"))
+//!     .table(
+//!         VsTable::new("Thesis vs this run")
+//!             .row("best MSE, both paths", Thesis::Value("1810 px²".into()), "1806 px²", "§5.1")
+//!             .to_table(),
+//!     );
+//! let written = report.write(dir.path())?;
+//! assert!(std::fs::read_to_string(written.html)?.contains("plots/best_rmse.png"));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod doc;
 pub mod figures;
