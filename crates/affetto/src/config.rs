@@ -387,6 +387,16 @@ impl AffettoConfig {
     }
 }
 
+/// Reads the simulated arm's parameters ([`purkinje_arm::SimArmParams`]) from a TOML file
+/// (`--robot sim --robot-config FILE`); missing keys keep their defaults. The values are
+/// validated when the arm is built.
+pub fn sim_params_from_toml_file(path: &Path) -> Result<purkinje_arm::SimArmParams, ConfigError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| ConfigError::Read { path: path.into(), source })?;
+    toml::from_str(&text)
+        .map_err(|e| ConfigError::Toml { path: path.into(), message: e.to_string() })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,6 +7,7 @@ pub mod config;
 pub mod experiment;
 pub mod ik;
 pub mod reservoir;
+pub mod robot_args;
 pub mod run;
 pub mod sim;
 pub mod track;
