@@ -179,6 +179,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         size,
     )?;
 
+    // the same data through the `figures` layer (paths relative to the report's folder)
+    let target_loop = figure8(120, 0.0, 0.0);
+    let mean_std = purkinje_report::figures::loop_mean_std(
+        &out,
+        "loop_mean_std",
+        "Loops 2–5",
+        &target_loop,
+        &movement,
+        120,
+        true,
+    )?;
+    report.section("Via the figures layer").figure(mean_std);
+
     let s = report.section("Figures");
     for (files, cap) in [
         (&lines, "MSE per training step (mean ± std over runs)"),

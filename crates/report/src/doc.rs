@@ -384,14 +384,18 @@ impl Report {
     }
 }
 
-/// Escapes Markdown's inline special characters so `text` renders literally; newlines become
-/// spaces (used for headings and table cells; paragraphs keep theirs via [`md_paragraph`]).
+/// Escapes Markdown's special characters (and a leading list marker) so `text` renders
+/// literally; `(`, `)`, `!` need no escape once `[` and `]` are escaped. Newlines become
+/// spaces (used for headings and table cells; paragraphs keep their line breaks).
 pub fn md_escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
+    let mut out = String::with_capacity(text.len() + 1);
+    // a leading list marker would start a (nested) list in a list item or paragraph
+    if text.starts_with(['+', '-']) {
+        out.push('\\');
+    }
     for c in text.chars() {
         match c {
-            '\\' | '`' | '*' | '_' | '{' | '}' | '[' | ']' | '<' | '>' | '(' | ')' | '#' | '+'
-            | '!' | '|' | '~' => {
+            '\\' | '`' | '*' | '_' | '[' | ']' | '<' | '>' | '#' | '|' | '~' => {
                 out.push('\\');
                 out.push(c);
             }
@@ -411,7 +415,7 @@ fn md_paragraph(text: &str) -> String {
         .map(|l| {
             // a line that would start a list item or a setext underline: escape its marker
             let digits = l.chars().take_while(char::is_ascii_digit).count();
-            if l.starts_with(['-', '=']) {
+            if l.starts_with('=') {
                 format!("\\{l}")
             } else if digits > 0 && l[digits..].starts_with(['.', ')']) {
                 format!("{}\\{}", &l[..digits], &l[digits..])
@@ -553,7 +557,8 @@ mod tests {
     fn markdown_escapes_specials() {
         assert_eq!(md_escape("a_b|c*d"), "a\\_b\\|c\\*d");
         assert_eq!(md_escape("x\ny"), "x y");
-        assert_eq!(md_escape("[link](u)"), "\\[link\\]\\(u\\)");
+        assert_eq!(md_escape("[link](u)"), "\\[link\\](u)");
+        assert_eq!(md_escape("+ x"), "\\+ x");
     }
 
     #[test]
