@@ -126,14 +126,14 @@ impl Table {
             });
         };
         let columns: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
-        if let Some(exp) = expected {
-            if columns.iter().map(String::as_str).ne(exp.iter().copied()) {
-                return Err(IoError::Header {
-                    path: path.into(),
-                    found: columns,
-                    expected: exp.iter().map(|s| s.to_string()).collect(),
-                });
-            }
+        if let Some(exp) = expected
+            && columns.iter().map(String::as_str).ne(exp.iter().copied())
+        {
+            return Err(IoError::Header {
+                path: path.into(),
+                found: columns,
+                expected: exp.iter().map(|s| s.to_string()).collect(),
+            });
         }
         let mut rows = Vec::new();
         for (i, line) in lines {
