@@ -169,7 +169,8 @@ pub struct RebasicsConfig {
     /// candidate in 75 passes at the defaults).
     pub max_attempts: u32,
     /// Early rejection: a candidate whose state changes by at most this much (max-abs over
-    /// neurons, one step to the next) after the pulse has settled on a fixed point and is
+    /// neurons, against one or two steps before) after the pulse has settled on a fixed point
+    /// (or a 2-cycle) and is
     /// rejected without simulating to the end (default 0 = only an exact, bit-identical fixed
     /// point, which changes no result; a positive value is faster but approximate).
     pub settle_tolerance: f64,

@@ -106,31 +106,28 @@ impl EsnModule {
     }
 }
 
-/// `y += W x` with W given transposed (`w_t[j*n + i] = W[i][j]`): a sum of column axpys, in
-/// a fixed order (j ascending) so results do not depend on anything but the data. Processed in
-/// blocks of 8 outputs held in registers.
+/// `y += W x` with W given transposed (`w_t[j*n + i] = W[i][j]`): column axpys taken four
+/// columns at a time, `y_i ← y_i + W_ij x_j + W_i(j+1) x_(j+1) + …` in a fixed order (j
+/// ascending), so results depend on nothing but the data. Every column is streamed
+/// contiguously and y is read and written once per four columns.
 pub(crate) fn matvec_t_acc(n: usize, w_t: &[f64], x: &[f64], y: &mut [f64]) {
-    const B: usize = 8;
-    let full = n / B * B;
-    let mut i0 = 0;
-    while i0 < full {
-        let mut acc = [0.0f64; B];
-        acc.copy_from_slice(&y[i0..i0 + B]);
-        for (j, &xj) in x.iter().enumerate() {
-            let col = &w_t[j * n + i0..j * n + i0 + B];
-            for b in 0..B {
-                acc[b] += col[b] * xj;
-            }
+    let y = &mut y[..n];
+    let quads = n / 4;
+    for q in 0..quads {
+        let j = 4 * q;
+        let (x0, x1, x2, x3) = (x[j], x[j + 1], x[j + 2], x[j + 3]);
+        let c0 = &w_t[j * n..(j + 1) * n];
+        let c1 = &w_t[(j + 1) * n..(j + 2) * n];
+        let c2 = &w_t[(j + 2) * n..(j + 3) * n];
+        let c3 = &w_t[(j + 3) * n..(j + 4) * n];
+        for i in 0..n {
+            y[i] = y[i] + c0[i] * x0 + c1[i] * x1 + c2[i] * x2 + c3[i] * x3;
         }
-        y[i0..i0 + B].copy_from_slice(&acc);
-        i0 += B;
     }
-    if full < n {
-        for (j, &xj) in x.iter().enumerate() {
-            let col = &w_t[j * n + full..(j + 1) * n];
-            for (yi, &c) in y[full..].iter_mut().zip(col) {
-                *yi += c * xj;
-            }
+    for j in 4 * quads..n {
+        let xj = x[j];
+        for (yi, &c) in y.iter_mut().zip(&w_t[j * n..(j + 1) * n]) {
+            *yi += c * xj;
         }
     }
 }

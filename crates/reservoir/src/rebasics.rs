@@ -128,9 +128,10 @@ pub fn std_dev(v: &[f64]) -> f64 {
 }
 
 /// Draws candidate `rng` of the thesis flavour and runs it: the pulse, free running, and the
-/// readout over the used window. Once the state stops changing after the pulse (by at most
-/// `settle_tolerance`, max-abs; 0 = bit-identical), the rest of the run is known — the state
-/// stays put — and is filled in instead of simulated.
+/// readout over the used window. Once the state stops changing after the pulse, or repeats
+/// the state of two steps before (a 2-cycle, e.g. a last-bit flicker), by at most
+/// `settle_tolerance` (max-abs; 0 = bit-identical), the rest of the run is known and is
+/// filled in instead of simulated.
 pub fn thesis_candidate(
     cfg: &RebasicsConfig,
     r: &mut impl rand::Rng,
@@ -138,34 +139,43 @@ pub fn thesis_candidate(
     let m = EsnModule::draw(r, cfg.neurons, 1, cfg.connectivity, cfg.spectral_radius, cfg.leak)?;
     let n = cfg.neurons;
     let total = cfg.total_steps();
-    let mut x = vec![0.0; n];
-    let mut next = vec![0.0; n];
+    let mut prev2 = vec![0.0; n]; // x(t−2)
+    let mut x = vec![0.0; n]; // x(t−1)
+    let mut next = vec![0.0; n]; // x(t)
     let mut pre = vec![0.0; n];
     let mut output = Vec::with_capacity(cfg.used_steps);
     let mut settled_at = None;
     let pulse = [cfg.pulse_amplitude];
     let zero = [0.0];
+    let tol = cfg.settle_tolerance;
+    let max_change =
+        |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
     for t in 0..total {
         let u: &[f64] = if t < cfg.pulse_steps { &pulse } else { &zero };
         m.step(&x, u, &mut pre, &mut next);
-        if t >= cfg.pulse_steps {
-            let change = x.iter().zip(&next).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            if change <= cfg.settle_tolerance {
-                settled_at = Some(t);
-                std::mem::swap(&mut x, &mut next);
-                let v = x[m.readout];
-                let from = (t + 1).max(cfg.discard_steps);
-                if t >= cfg.discard_steps {
-                    output.push(v);
-                }
-                output.extend(std::iter::repeat_n(v, total - from));
-                break;
-            }
-        }
-        std::mem::swap(&mut x, &mut next);
         if t >= cfg.discard_steps {
-            output.push(x[m.readout]);
+            output.push(next[m.readout]);
         }
+        // Under zero input the map is fixed: x(t) = x(t−1) means a fixed point from t on;
+        // x(t) = x(t−2) (with x(t−1) also zero-input) a 2-cycle. Either way the rest of the
+        // run is known exactly (for tol = 0) and is filled in.
+        let period = if t >= cfg.pulse_steps && max_change(&next, &x) <= tol {
+            1
+        } else if t > cfg.pulse_steps && max_change(&next, &prev2) <= tol {
+            2
+        } else {
+            0
+        };
+        if period > 0 {
+            settled_at = Some(t);
+            let (a, b) = (next[m.readout], x[m.readout]);
+            for s in (t + 1).max(cfg.discard_steps)..total {
+                output.push(if period == 1 || (s - t) % 2 == 0 { a } else { b });
+            }
+            break;
+        }
+        std::mem::swap(&mut prev2, &mut x);
+        std::mem::swap(&mut x, &mut next);
     }
     debug_assert_eq!(output.len(), cfg.used_steps);
     let measure = std_dev(&output);

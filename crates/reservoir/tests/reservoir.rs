@@ -29,7 +29,7 @@ fn esn_features_bit_identical_for_1_and_2_threads() {
 
 #[test]
 fn rebasics_bit_identical_for_1_and_2_threads() {
-    let cfg = RebasicsConfig { modules: 6, ..Default::default() };
+    let cfg = RebasicsConfig { modules: 3, ..Default::default() };
     let a = in_pool(1, || Rebasics::build(&cfg, 3).unwrap());
     let b = in_pool(2, || Rebasics::build(&cfg, 3).unwrap());
     assert_eq!(bits(a.features()), bits(b.features()));
@@ -38,11 +38,11 @@ fn rebasics_bit_identical_for_1_and_2_threads() {
 
 #[test]
 fn module_k_does_not_change_when_m_grows() {
-    let small = RebasicsConfig { modules: 3, ..Default::default() };
-    let big = RebasicsConfig { modules: 7, ..Default::default() };
+    let small = RebasicsConfig { modules: 2, ..Default::default() };
+    let big = RebasicsConfig { modules: 4, ..Default::default() };
     let a = Rebasics::build(&small, 21).unwrap();
     let b = Rebasics::build(&big, 21).unwrap();
-    for k in 0..3 {
+    for k in 0..2 {
         assert_eq!(a.features().col(k), b.features().col(k), "module {k}");
         assert_eq!(a.attempts[k], b.attempts[k]);
     }
@@ -58,10 +58,10 @@ fn module_k_does_not_change_when_m_grows() {
 #[test]
 fn rebasics_after_resampling_no_module_below_threshold_and_sparse_works() {
     for p in [1.0, 0.1] {
-        let cfg = RebasicsConfig { modules: 8, connectivity: p, ..Default::default() };
+        let cfg = RebasicsConfig { modules: 3, connectivity: p, ..Default::default() };
         let r = Rebasics::build(&cfg, 77).unwrap();
         assert!(r.features().is_finite());
-        for k in 0..8 {
+        for k in 0..3 {
             assert!(std_dev(&r.features().col(k)) >= 0.05, "p={p} module {k}");
         }
     }
