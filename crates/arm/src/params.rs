@@ -95,10 +95,10 @@ impl JointParams {
     pub fn affetto(index: usize) -> Self {
         // columns: tau, gain, damping, static, sliding, gravity, max speed
         const TABLE: [[f64; 7]; N_JOINTS] = [
-            [0.15, 9.6, 20.0, 40.0, 26.0, 18.0, 150.0],
+            [0.15, 9.6, 20.0, 48.0, 26.0, 18.0, 150.0],
             [0.16, 14.0, 20.0, 27.0, 15.0, 10.0, 120.0],
-            [0.12, 14.0, 20.0, 28.0, 18.0, 4.0, 150.0],
-            [0.13, 15.0, 20.0, 27.0, 17.0, 8.0, 150.0],
+            [0.12, 14.0, 20.0, 32.0, 18.0, 4.0, 150.0],
+            [0.13, 15.0, 20.0, 31.0, 17.0, 8.0, 150.0],
         ];
         let r = TABLE[index.min(N_JOINTS - 1)];
         Self {
@@ -142,9 +142,9 @@ impl Default for WanderParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WarmupParams {
-    /// Relative friction increase when fully cold (default 0.8 = +80 %).
+    /// Relative friction increase when fully cold (default 1.2 = +120 %).
     pub friction_gain: f64,
-    /// Relative damping increase when fully cold (default 0.8 = +80 %).
+    /// Relative damping increase when fully cold (default 1.0 = +100 %).
     pub damping_gain: f64,
     /// Time constant of cooling down, in s (default 120).
     pub cool_tau_s: f64,
@@ -157,8 +157,8 @@ pub struct WarmupParams {
 impl Default for WarmupParams {
     fn default() -> Self {
         Self {
-            friction_gain: 0.8,
-            damping_gain: 0.8,
+            friction_gain: 1.2,
+            damping_gain: 1.0,
             cool_tau_s: 120.0,
             warm_travel_pct: 600.0,
             initial_cold: 0.3,
@@ -297,6 +297,10 @@ pub struct SimArmParams {
     /// Coupling: fraction of a neighbouring joint's pressure difference felt by a joint
     /// (default 0.03).
     pub coupling: f64,
+    /// How long the net pressure must exceed static friction before a stuck joint breaks
+    /// loose, in s (default 0.06: pre-sliding creep; it keeps single noisy ticks from
+    /// unsticking a settled joint). 0 breaks loose at the first fine step.
+    pub breakaway_s: f64,
     /// Potentiometer noise, standard deviation in % (default 0.3).
     pub sensor_noise_pct: f64,
     /// Relative per-robot spread of the joint parameters, drawn once from the seed
@@ -323,6 +327,7 @@ impl Default for SimArmParams {
             substeps_per_tick: 40,
             dead_time_s: 1.0 / 30.0,
             coupling: 0.03,
+            breakaway_s: 0.06,
             sensor_noise_pct: 0.3,
             param_jitter: 0.03,
             wander: WanderParams::default(),
@@ -389,6 +394,7 @@ impl SimArmParams {
         }
         within("dead_time_s", self.dead_time_s, 0.0, 1.0)?;
         within("coupling", self.coupling, 0.0, 0.5)?;
+        within("breakaway_s", self.breakaway_s, 0.0, 1.0)?;
         non_negative("sensor_noise_pct", self.sensor_noise_pct)?;
         within("param_jitter", self.param_jitter, 0.0, 0.5)?;
         within("wander.sigma", self.wander.sigma, 0.0, 2.0)?;

@@ -8,7 +8,8 @@
 //! net = (pa − pb) + c·Σ_neighbours (pa_j − pb_j)                          coupling
 //!       − k_s·(pa + pb)/800·(q − 50)                                      passive stiffness
 //!       − gravity(q)                                                      posture-dependent load
-//! stuck:    stays stuck (v = 0) while |net| ≤ F_s·(1 + w_f·cold)
+//! stuck:    stays stuck (v = 0) until |net| > F_s·(1 + w_f·cold) for longer than the
+//!           breakaway time
 //! sliding:  v ← (v + g·w(t)·(net − sign(v)·F_c·(1 + w_f·cold))·dt) / (1 + b·(1 + w_b·cold)·dt)
 //!           sticks again when v crosses zero; |v| ≤ v_max; q ∈ [0, 100]
 //! ```
@@ -55,6 +56,8 @@ pub struct SimArm {
     q: [f64; N_JOINTS],
     v: [f64; N_JOINTS],
     stuck: [bool; N_JOINTS],
+    breakaway: [u32; N_JOINTS],
+    breakaway_steps: u32,
     pressures: [[f64; 2]; N_JOINTS],
     delay: Vec<[[f64; 2]; N_JOINTS]>,
     delay_idx: usize,
@@ -107,6 +110,8 @@ impl SimArm {
             q: home.0,
             v: [0.0; N_JOINTS],
             stuck: [true; N_JOINTS],
+            breakaway: [0; N_JOINTS],
+            breakaway_steps: (params.breakaway_s / dt).round() as u32,
             pressures: neutral,
             delay: vec![neutral; delay_len],
             delay_idx: 0,
@@ -313,7 +318,13 @@ impl SimArm {
             let friction_scale = 1.0 + warm.friction_gain * cold;
             if self.stuck[i] {
                 if net.abs() > jp.static_friction_kpa * friction_scale {
+                    self.breakaway[i] += 1;
+                } else {
+                    self.breakaway[i] = 0;
+                }
+                if self.breakaway[i] > self.breakaway_steps {
                     self.stuck[i] = false;
+                    self.breakaway[i] = 0;
                 } else {
                     self.v[i] = 0.0;
                     self.cold[i] += (1.0 - cold) * cool_k;
