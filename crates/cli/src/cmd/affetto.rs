@@ -78,7 +78,7 @@ pub struct DriveArgs {
     #[command(flatten)]
     pub robot: RobotArgs,
     /// Joint targets J1,J2,J3,J4 in % (clamped to 5–95 %).
-    #[arg(long, value_name = "J1,J2,J3,J4", value_delimiter = ',', num_args = 4, default_values_t = [60.0, 40.0, 55.0, 45.0])]
+    #[arg(long, value_name = "J1,J2,J3,J4", value_delimiter = ',', default_values_t = [60.0, 40.0, 55.0, 45.0])]
     pub to: Vec<f64>,
     /// Ticks (1/30 s each) to hold the target.
     #[arg(long, default_value_t = 45)]
