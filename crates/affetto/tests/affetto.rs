@@ -126,11 +126,11 @@ mod loopback {
         vcfg: VirtualConfig,
     ) -> (VirtualAffetto, AffettoRobot) {
         let vcfg = VirtualConfig { listen: "127.0.0.1:0".into(), ..vcfg };
-        let virt = VirtualAffetto::spawn(&vcfg, SimArm::default_with_seed(seed)).unwrap();
+        let virt = VirtualAffetto::spawn(&vcfg, SimArm::default_with_seed(seed)).expect("virtual");
         cfg.robot = virt.listen_addr().to_string();
-        let bound = AffettoRobot::bind(&cfg).unwrap();
+        let bound = AffettoRobot::bind(&cfg).expect("bind");
         virt.set_sensory_to(bound.listen_addr());
-        (virt, bound.start().unwrap())
+        (virt, bound.start().expect("start"))
     }
 
     fn assert_safe(valves: &[[f64; 2]]) {
@@ -283,7 +283,7 @@ mod loopback {
         period_ms: u64,
     ) -> std::thread::JoinHandle<()> {
         std::thread::spawn(move || {
-            let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+            let s = UdpSocket::bind("127.0.0.1:0").expect("bind");
             for p in packets {
                 let _ = s.send_to(p.as_bytes(), to);
                 std::thread::sleep(Duration::from_millis(period_ms));

@@ -18,7 +18,7 @@ fn stderr(o: &Output) -> String {
 
 /// A free loopback port (bound then released; fine for serial loopback tests).
 fn free_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    UdpSocket::bind("127.0.0.1:0").and_then(|s| s.local_addr()).expect("free port").port()
 }
 
 #[test]
