@@ -128,6 +128,8 @@ pub struct Mlp {
 
 /// Stack room for one layer's activations in [`Mlp::predict_into`].
 const STACK: usize = MAX_LAYER_WIDTH;
+/// Stack room used when every layer is at most this wide.
+const SMALL: usize = 32;
 
 impl Mlp {
     /// A freshly initialised network (Glorot-uniform weights, zero biases) for `config`, with
@@ -199,8 +201,19 @@ impl Mlp {
     pub fn predict_into(&self, x: &[f64], out: &mut [f64]) {
         assert_eq!(x.len(), self.input_dim(), "Mlp::predict_into: input width");
         assert_eq!(out.len(), self.output_dim(), "Mlp::predict_into: output width");
-        let mut a = [0.0; STACK];
-        let mut z = [0.0; STACK];
+        // small nets (the thesis's) use a small stack buffer: zeroing 2 × 256 f64 per call
+        // would cost more than the arithmetic
+        let widest = self.layers.iter().map(|l| l.inputs.max(l.outputs)).max().unwrap_or(0);
+        if widest <= SMALL {
+            self.forward_on_stack::<SMALL>(x, out);
+        } else {
+            self.forward_on_stack::<STACK>(x, out);
+        }
+    }
+
+    fn forward_on_stack<const N: usize>(&self, x: &[f64], out: &mut [f64]) {
+        let mut a = [0.0; N];
+        let mut z = [0.0; N];
         let n_in = x.len();
         self.input_norm.forward(x, &mut a[..n_in]);
         let last = self.layers.len() - 1;
