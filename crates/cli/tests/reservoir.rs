@@ -1,0 +1,99 @@
+//! `purkinje reservoir inspect` end to end.
+
+use std::process::Command;
+
+fn purkinje() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_purkinje"))
+}
+
+#[test]
+fn inspect_rebasics_json_and_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = purkinje()
+        .args(["reservoir", "inspect", "--kind", "rebasics", "--modules", "4", "--seed", "3"])
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in
+        ["modules", "neurons", "resampled", "degree_of_correlation", "build_seconds", "run_seconds"]
+    {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    assert_eq!(v["modules"], 4);
+    assert_eq!(v["neurons"], 100);
+    let doc = v["degree_of_correlation"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&doc));
+    for f in ["features.npy", "features.csv", "fft_summary.csv"] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("features.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 601);
+}
+
+#[test]
+fn inspect_esn_with_input_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("traj.csv");
+    let mut text = String::from("x,y\n");
+    for t in 0..50 {
+        text.push_str(&format!("{},{}\n", 100.0 + t as f64, 200.0 - (t as f64).sin()));
+    }
+    std::fs::write(&input, text).unwrap();
+    let out = purkinje()
+        .args(["--json", "reservoir", "inspect", "--kind", "esn", "--modules", "3"])
+        .args(["--neurons", "30"])
+        .arg("--input")
+        .arg(&input)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["modules"], 3);
+    assert_eq!(v["steps"], 50);
+}
+
+#[test]
+fn bad_arguments_give_clear_errors() {
+    let cases: [(&[&str], &str); 4] = [
+        (&["--neurons", "0"], "neurons"),
+        (&["--p", "1.5"], "connectivity"),
+        (&["--g", "0"], "spectral radius"),
+        (&["--p", "0"], "connectivity"),
+    ];
+    for (args, needle) in cases {
+        let out = purkinje()
+            .args(["reservoir", "inspect", "--modules", "2"])
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn bad_input_file_names_the_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("bad.csv");
+    let run = |text: &str| {
+        std::fs::write(&input, text).unwrap();
+        let out = purkinje()
+            .args(["reservoir", "inspect", "--kind", "esn", "--modules", "2", "--neurons", "10"])
+            .arg("--input")
+            .arg(&input)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = run("x,y\n1,2\n3\n");
+    assert!(err.contains("line 3"), "{err}");
+    let err = run("x,y\n1,2\n3,NaN\n");
+    assert!(err.contains("line 3") && err.contains("'y'"), "{err}");
+}
