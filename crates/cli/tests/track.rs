@@ -15,7 +15,7 @@ fn render(dir: &Path, n: usize) {
         "--render",
         &n.to_string(),
         "--render-dir",
-        dir.to_str().unwrap(),
+        dir.to_str().expect("utf-8 path"),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }

@@ -23,7 +23,7 @@ impl GaussianKernel {
     /// The kernel of odd `size` (1..=31) and standard deviation `sigma` in px (0: OpenCV's
     /// default for the size).
     pub fn new(size: usize, sigma: f64) -> Result<Self, ConfigError> {
-        if size % 2 == 0 || !(1..=MAX_KERNEL).contains(&size) {
+        if size.is_multiple_of(2) || !(1..=MAX_KERNEL).contains(&size) {
             return Err(ConfigError::BlurSize { size });
         }
         if !sigma.is_finite() || sigma < 0.0 {
@@ -142,11 +142,10 @@ pub fn blur_rgb(
         for x in (0..width).filter(|x| !interior.contains(x)) {
             for c in 0..C {
                 let mut s = u32::from(w[0]) * u32::from(row[x * C + c]);
-                for k in 1..=r {
+                for (k, &wk) in w.iter().enumerate().skip(1) {
                     let xl = reflect101(x as isize - k as isize, width);
                     let xr = reflect101(x as isize + k as isize, width);
-                    s +=
-                        u32::from(w[k]) * (u32::from(row[xl * C + c]) + u32::from(row[xr * C + c]));
+                    s += u32::from(wk) * (u32::from(row[xl * C + c]) + u32::from(row[xr * C + c]));
                 }
                 out[x * C + c] = ((s + 128) >> 8) as u8;
             }
@@ -159,12 +158,12 @@ pub fn blur_rgb(
         for (a, &c) in acc.iter_mut().zip(centre) {
             *a = w[0] * u16::from(c);
         }
-        for k in 1..=r {
+        for (k, &wk) in w.iter().enumerate().skip(1) {
             let yu = reflect101(y as isize - k as isize, height);
             let yd = reflect101(y as isize + k as isize, height);
             let up = &tmp[yu * stride..(yu + 1) * stride];
             let down = &tmp[yd * stride..(yd + 1) * stride];
-            accumulate_pair(acc, up, down, w[k]);
+            accumulate_pair(acc, up, down, wk);
         }
         round_out(&mut dst[y * stride..(y + 1) * stride], acc);
     }

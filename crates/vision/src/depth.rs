@@ -53,7 +53,7 @@ impl Default for DepthConfig {
 impl DepthConfig {
     /// Validates the settings and builds a reader (with no last value yet).
     pub fn build(&self) -> Result<DepthReader, ConfigError> {
-        if self.window % 2 == 0 || !(1..=31).contains(&self.window) {
+        if self.window.is_multiple_of(2) || !(1..=31).contains(&self.window) {
             return Err(ConfigError::DepthWindow { size: self.window });
         }
         if let Some(g) = self.jump_gate_mm

@@ -32,7 +32,7 @@ mod tracking {
     /// lighting (brightness 0.95–1.25, ambient share 0.75–0.9, key light from any side),
     /// with sensor noise; no sun and no occluder. Returns the worst centre and radius errors.
     fn worst_errors(clutter: usize, seed: u64) -> (f64, f64) {
-        let mut tracker = TrackerConfig::default().build().unwrap();
+        let mut tracker = TrackerConfig::default().build().expect("default tracker");
         let mut worst = (0.0f64, 0.0f64);
         for k in 0..FRAMES {
             let mut r = rng(seed + k);
@@ -44,7 +44,7 @@ mod tracking {
                 clutter,
                 ..SceneConfig::default()
             };
-            let scene = Scene::new(config, seed + k).unwrap();
+            let scene = Scene::new(config, seed + k).expect("valid scene");
             let view = random_view(&mut r, &config, (14.0, 35.0));
             let frame = scene.render(Some(&view), &mut r);
             let d = tracker
