@@ -1,1 +1,22 @@
-//! purkinje-experiment: see the crate description; modules are added by their issue.
+//! # purkinje-experiment — configs, the conditions × runs runner, results directories
+//!
+//! - [`config`]: [`config::ExperimentConfig`] (TOML, unknown keys rejected, validation that
+//!   names the key) and the presets `thesis`, `full` and `run` (the main job's default).
+//! - [`runner`]: [`runner::run_experiment`] — shared stages once (babbling → MLP → target →
+//!   noise floor → MLP-only repeats), then every condition × run in parallel, each resumable
+//!   from its last completed training step.
+//! - [`summary`]: per-condition aggregates, `summary.json`, the report.
+//!
+//! Results directory (DESIGN.md §6):
+//!
+//! ```text
+//! DIR/config.toml                       resolved config (seeds, version)
+//! DIR/shared/{dataset/, ik.json, target.csv, target.npy, target.json, shared.json}
+//! DIR/runs/<condition>/run-<r>/{state.json, steps.csv, result.json, step-<k>/*.npy}
+//! DIR/summary.json, DIR/report.md, DIR/report.html, DIR/plots/*.{png,svg}
+//! ```
+
+pub mod config;
+pub mod report;
+pub mod runner;
+pub mod summary;

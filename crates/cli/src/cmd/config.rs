@@ -1,12 +1,42 @@
-//! `purkinje config` (placeholder until its issue lands).
+//! `purkinje config`: print the full default config, a preset, or a checked config file.
+
+use std::path::PathBuf;
+
+use purkinje_experiment::config::ExperimentConfig;
 
 use crate::output::Output;
 
 /// Arguments of `purkinje config`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Print the full default config (the one `purkinje run` uses).
+    #[arg(long, conflicts_with_all = ["preset", "file"])]
+    pub default: bool,
+    /// Print a preset: thesis, full or run.
+    #[arg(long, conflicts_with = "file")]
+    pub preset: Option<String>,
+    /// Check a config file and print it with every default filled in.
+    pub file: Option<PathBuf>,
+}
 
 /// Runs `purkinje config`.
-pub fn run(_args: Args, _out: &Output) -> anyhow::Result<()> {
-    anyhow::bail!("'purkinje config' is not implemented yet")
+pub fn run(args: Args, out: &Output) -> anyhow::Result<()> {
+    let cfg = if let Some(p) = &args.preset {
+        anyhow::ensure!(
+            matches!(p.as_str(), "thesis" | "full" | "run"),
+            "unknown preset '{p}', expected thesis, full or run"
+        );
+        ExperimentConfig::resolve(p, None)?
+    } else if let Some(f) = &args.file {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", f.display()))?;
+        ExperimentConfig::from_toml(&text, &f.display().to_string())?
+    } else {
+        ExperimentConfig::default()
+    };
+    if out.json {
+        return out.json(&cfg);
+    }
+    print!("{}", cfg.to_toml());
+    Ok(())
 }

@@ -1,12 +1,214 @@
-//! `purkinje experiment` (placeholder until its issue lands).
+//! `purkinje experiment thesis|full|FILE`: run an experiment (conditions × runs) into a
+//! results directory, with progress, then print the per-condition summary.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use purkinje_experiment::config::ExperimentConfig;
+use purkinje_experiment::runner::{Event, RunOptions, run_experiment};
+use purkinje_experiment::summary::{Summary, summarize};
 
 use crate::output::Output;
 
 /// Arguments of `purkinje experiment`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// A preset (`thesis`: the thesis's grid; `full`: every reservoir × every path; `run`:
+    /// the main job's two conditions) or a TOML file (`purkinje config --default` prints one).
+    pub experiment: String,
+    /// Runs (seeded repetitions) per condition (default: the config's; the presets use 3).
+    #[arg(long)]
+    pub runs: Option<usize>,
+    /// Results directory (default: results/<experiment name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Shared options.
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// Options shared by `run` and `experiment`.
+#[derive(Debug, clap::Args)]
+pub struct Common {
+    /// Continue an existing results directory from its last completed training steps.
+    #[arg(long, conflicts_with = "force")]
+    pub resume: bool,
+    /// Delete an existing results directory and start over.
+    #[arg(long)]
+    pub force: bool,
+    /// Reservoir cache folder (default $PURKINJE_CACHE, else ~/.cache/purkinje).
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
+    /// Do not read or write the reservoir cache.
+    #[arg(long)]
+    pub no_cache: bool,
+    /// Worker threads (default: all cores). Results are identical for any count.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Skip the report (report.md, report.html, plots).
+    #[arg(long)]
+    pub no_report: bool,
+}
+
+impl Common {
+    /// The cache folder to use, if any.
+    pub fn cache_dir(&self) -> Option<PathBuf> {
+        if self.no_cache {
+            return None;
+        }
+        if let Some(c) = &self.cache {
+            return Some(c.clone());
+        }
+        if let Some(c) = std::env::var_os("PURKINJE_CACHE") {
+            return Some(PathBuf::from(c));
+        }
+        if let Some(x) = std::env::var_os("XDG_CACHE_HOME") {
+            return Some(PathBuf::from(x).join("purkinje"));
+        }
+        std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache").join("purkinje"))
+    }
+}
+
+/// Runs an experiment with progress bars and returns its summary (summary.json written).
+pub fn execute(
+    cfg: &ExperimentConfig,
+    out_dir: PathBuf,
+    common: &Common,
+    out: &Output,
+) -> anyhow::Result<Summary> {
+    if let Some(n) = common.threads {
+        anyhow::ensure!(n >= 1, "--threads must be at least 1, got {n}");
+    }
+    let start = Instant::now();
+    let opts = RunOptions {
+        out_dir: out_dir.clone(),
+        cache_dir: common.cache_dir(),
+        resume: common.resume,
+        force: common.force,
+        threads: common.threads,
+    };
+    let multi = MultiProgress::new();
+    if out.quiet {
+        multi.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let bars: Mutex<BTreeMap<(String, usize), ProgressBar>> = Mutex::new(BTreeMap::new());
+    let stage_bar: Mutex<Option<ProgressBar>> = Mutex::new(None);
+    let max_steps: BTreeMap<String, usize> =
+        cfg.conditions.iter().map(|c| (c.name.clone(), c.loop_config.max_steps + 1)).collect();
+    let style = ProgressStyle::with_template("{msg:<44} [{bar:30}] {pos}/{len} ({elapsed})")
+        .map(|s| s.progress_chars("=> "))
+        .ok();
+    let events = |e: Event| match e {
+        Event::Stage(s) => {
+            if let Ok(mut b) = stage_bar.lock() {
+                if let Some(b) = b.take() {
+                    b.finish_and_clear();
+                }
+            }
+            if !out.quiet {
+                let _ = multi.println(format!("· {s}"));
+            }
+        }
+        Event::Progress { stage, done, total } => {
+            if let Ok(mut b) = stage_bar.lock() {
+                let bar = b.get_or_insert_with(|| {
+                    let bar = multi.add(ProgressBar::new(total as u64));
+                    if let Some(s) = &style {
+                        bar.set_style(s.clone());
+                    }
+                    bar.set_message(stage.to_string());
+                    bar
+                });
+                bar.set_position(done as u64);
+            }
+        }
+        Event::Step { condition, run, step, mse_px2, best_mse_px2, done } => {
+            if let Ok(mut bars) = bars.lock() {
+                let len = max_steps.get(&condition).copied().unwrap_or(1) as u64;
+                let bar = bars.entry((condition.clone(), run)).or_insert_with(|| {
+                    let bar = multi.add(ProgressBar::new(len));
+                    if let Some(s) = &style {
+                        bar.set_style(s.clone());
+                    }
+                    bar
+                });
+                bar.set_position(step as u64 + 1);
+                bar.set_message(format!(
+                    "{condition} run {run}: step {step} {mse_px2:.0} px² (best {best_mse_px2:.0})"
+                ));
+                if done {
+                    bar.set_length(step as u64 + 1);
+                    bar.finish();
+                }
+            }
+        }
+    };
+    let output = run_experiment(cfg, &opts, &events)?;
+    if let Ok(mut b) = stage_bar.lock() {
+        if let Some(b) = b.take() {
+            b.finish_and_clear();
+        }
+    }
+    let summary = summarize(&output, start.elapsed().as_secs_f64());
+    purkinje_core::io::write_json(&out_dir.join("summary.json"), &summary)
+        .context("writing summary.json")?;
+    if !common.no_report {
+        purkinje_experiment::report::write_report(&output, &summary, &out_dir)
+            .context("writing the report")?;
+    }
+    Ok(summary)
+}
+
+/// Prints the closing summary table.
+pub fn print_summary(
+    summary: &Summary,
+    out_dir: &std::path::Path,
+    out: &Output,
+) -> anyhow::Result<()> {
+    if out.json {
+        return out.json(summary);
+    }
+    out.text(format!(
+        "{:<22} {:>5} {:>5} {:>12} {:>10} {:>12} {:>8}",
+        "condition", "steps", "best", "best MSE px²", "RMSE cm", "MLP-only px²", "vs MLP"
+    ));
+    for c in &summary.conditions {
+        let std = if c.best_mse_std_px2.is_finite() {
+            format!("±{:.0}", c.best_mse_std_px2)
+        } else {
+            String::new()
+        };
+        out.text(format!(
+            "{:<22} {:>5.1} {:>5.1} {:>12} {:>10.2} {:>12.0} {:>7.0}%",
+            c.name,
+            c.steps,
+            c.best_step,
+            format!("{:.0}{std}", c.best_mse_px2),
+            c.best_rmse_cm.mean,
+            c.mlp_only_mse_px2,
+            100.0 * c.best_mse_px2 / c.mlp_only_mse_px2
+        ));
+    }
+    out.text(format!(
+        "noise floor (sines replayed): {:.0} px²; best: {} ({:.0} px², {:.2} cm); {:.0} s; results in {}",
+        summary.noise_floor_mse_px2,
+        summary.best_condition,
+        summary.best_mse_px2,
+        summary.rmse_cm,
+        summary.seconds,
+        out_dir.display()
+    ));
+    Ok(())
+}
 
 /// Runs `purkinje experiment`.
-pub fn run(_args: Args, _out: &Output) -> anyhow::Result<()> {
-    anyhow::bail!("'purkinje experiment' is not implemented yet")
+pub fn run(args: Args, out: &Output) -> anyhow::Result<()> {
+    let cfg = ExperimentConfig::resolve(&args.experiment, args.runs)?;
+    let out_dir = args.out.unwrap_or_else(|| PathBuf::from("results").join(&cfg.name));
+    let summary = execute(&cfg, out_dir.clone(), &args.common, out)?;
+    print_summary(&summary, &out_dir, out)
 }

@@ -1,0 +1,598 @@
+//! Running an experiment: the shared stages once (babbling → MLP → target → noise floor →
+//! MLP-only repeats), then every condition × run in parallel (rayon), each on a fresh
+//! simulator warmed up by the same routine, each resumable from its last completed training
+//! step.
+//!
+//! Determinism: every job is sequential inside and independent of the others; reservoirs are
+//! built per run (shared by the conditions of that run, a paired comparison), so results are
+//! bit-identical whatever the thread count. Resume replays the saved commands of the completed
+//! steps on a fresh simulator (deterministic given its seed), which restores the robot's state
+//! exactly, then continues from the saved [`LoopState`].
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use purkinje_arm::SimArm;
+use purkinje_arm::target::{TargetRecording, record_target, replay_mse};
+use purkinje_control::babble::babble;
+use purkinje_control::cerebellum::{CerebellarLoop, LoopError, LoopState, StepOutcome};
+use purkinje_control::movement::{MovementTiming, play};
+use purkinje_control::target::{Target, mse_px2};
+use purkinje_core::io::{Table, write_atomic, write_json};
+use purkinje_core::seed::derive_seed;
+use purkinje_core::{Joints, Matrix, Robot};
+use purkinje_ik::{IkModel, Mapping};
+use purkinje_reservoir::{EsnEnsemble, InputScaling, Rebasics};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ConditionConfig, ExperimentConfig, ReservoirChoice, ThetaSource};
+
+/// Where and how to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The results directory.
+    pub out_dir: PathBuf,
+    /// Reservoir cache folder (reBASICS builds are cached by config + seed); `None` = no cache.
+    pub cache_dir: Option<PathBuf>,
+    /// Continue an existing results directory from its last completed steps.
+    pub resume: bool,
+    /// Delete an existing results directory and start over.
+    pub force: bool,
+    /// Worker threads (`None`: rayon's default, all cores). Results do not depend on it.
+    pub threads: Option<usize>,
+}
+
+/// What the runner reports while it works.
+#[derive(Debug, Clone)]
+pub enum Event {
+    /// A stage started.
+    Stage(String),
+    /// Progress within a stage.
+    Progress {
+        /// Stage.
+        stage: &'static str,
+        /// Done.
+        done: usize,
+        /// Total.
+        total: usize,
+    },
+    /// A training step finished.
+    Step {
+        /// Condition.
+        condition: String,
+        /// Run.
+        run: usize,
+        /// Step.
+        step: usize,
+        /// MSE px².
+        mse_px2: f64,
+        /// Best so far.
+        best_mse_px2: f64,
+        /// The loop stopped after this step.
+        done: bool,
+    },
+}
+
+/// Why an experiment failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// The results directory exists.
+    #[error(
+        "results directory {0} already exists: pass --resume to continue it or --force to overwrite it"
+    )]
+    Exists(PathBuf),
+    /// `--resume` on a directory whose config differs.
+    #[error("{path} holds a different experiment's config; use another --out or --force")]
+    ConfigMismatch {
+        /// The saved config.
+        path: PathBuf,
+    },
+    /// A file operation.
+    #[error("{what}: {message}")]
+    Io {
+        /// What was being done.
+        what: String,
+        /// The error.
+        message: String,
+    },
+    /// A stage failed.
+    #[error("{stage}: {message}")]
+    Stage {
+        /// The stage.
+        stage: String,
+        /// The error.
+        message: String,
+    },
+    /// The training loop failed.
+    #[error("condition {condition}, run {run}: {source}")]
+    Loop {
+        /// Condition.
+        condition: String,
+        /// Run.
+        run: usize,
+        /// The error.
+        #[source]
+        source: LoopError,
+    },
+}
+
+fn io<E: std::fmt::Display>(what: impl Into<String>) -> impl FnOnce(E) -> ExperimentError {
+    let what = what.into();
+    move |e| ExperimentError::Io { what, message: e.to_string() }
+}
+
+fn stage<E: std::fmt::Display>(name: &str) -> impl FnOnce(E) -> ExperimentError + '_ {
+    move |e| ExperimentError::Stage { stage: name.into(), message: e.to_string() }
+}
+
+/// What the shared stages produced.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SharedInfo {
+    /// Babbled samples.
+    pub samples: usize,
+    /// Valid (ball seen) samples.
+    pub valid_samples: usize,
+    /// The MLP's final validation loss as its trainer reported it.
+    pub ik_report: serde_json::Value,
+    /// Replay MSEs of the joint sines against the target (the noise floor), px².
+    pub noise_floor_mse_px2: Vec<f64>,
+    /// Gap left after closing the target's loop, px.
+    pub target_gap_px: f64,
+    /// MLP-only MSE of each repeat (warm-up baseline, Fig. 4.10e), px².
+    pub mlp_only_repeats_mse_px2: Vec<f64>,
+}
+
+/// The shared stages' products.
+pub struct Shared {
+    /// The MLP.
+    pub ik: IkModel,
+    /// The target recording (target and sines).
+    pub target: TargetRecording,
+    /// Numbers.
+    pub info: SharedInfo,
+}
+
+/// One run of one condition, as finished.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Condition name.
+    pub condition: String,
+    /// Run index.
+    pub run: usize,
+    /// MSE per step, px².
+    pub mse_px2: Vec<f64>,
+    /// Best MSE, px².
+    pub best_mse_px2: f64,
+    /// Its step.
+    pub best_step: usize,
+    /// Steps run (step 0 included).
+    pub steps: usize,
+    /// Why it stopped.
+    pub stop: String,
+    /// Lead used.
+    pub lead_ticks: usize,
+}
+
+/// Everything the experiment produced, for reports.
+pub struct ExperimentOutput {
+    /// The config.
+    pub config: ExperimentConfig,
+    /// Shared stages.
+    pub shared: Shared,
+    /// Per run results, conditions in config order, runs in order.
+    pub runs: Vec<RunResult>,
+    /// Reservoir features of run 0 per kind (for the analyses).
+    pub features: Vec<(ReservoirChoice, Arc<Matrix>)>,
+}
+
+/// A fresh simulator warmed up by the fixed routine: 5 s at home, the joint sines once, 5 s rest.
+pub fn fresh_robot(cfg: &ExperimentConfig, sines: &[Joints]) -> Result<SimArm, ExperimentError> {
+    let mut robot = SimArm::new(cfg.sim.clone(), cfg.seeds.robot).map_err(stage("simulator"))?;
+    robot.home(150).map_err(stage("warm-up"))?;
+    play(&mut robot, sines, &MovementTiming { settle_ticks: 60, rest_ticks: 150 })
+        .map_err(stage("warm-up"))?;
+    Ok(robot)
+}
+
+fn prepare_dir(cfg: &ExperimentConfig, opts: &RunOptions) -> Result<(), ExperimentError> {
+    let dir = &opts.out_dir;
+    let cfg_path = dir.join("config.toml");
+    if dir.exists() && std::fs::read_dir(dir).map(|mut d| d.next().is_some()).unwrap_or(false) {
+        if opts.force {
+            std::fs::remove_dir_all(dir).map_err(io(format!("removing {}", dir.display())))?;
+        } else if opts.resume {
+            let saved = std::fs::read_to_string(&cfg_path)
+                .map_err(io(format!("reading {}", cfg_path.display())))?;
+            let saved: ExperimentConfig = toml::from_str(&saved)
+                .map_err(|_| ExperimentError::ConfigMismatch { path: cfg_path.clone() })?;
+            if &saved != cfg {
+                return Err(ExperimentError::ConfigMismatch { path: cfg_path });
+            }
+            return Ok(());
+        } else {
+            return Err(ExperimentError::Exists(dir.clone()));
+        }
+    }
+    let text = format!(
+        "# purkinje {} experiment config (resolved, with seeds)\n{}",
+        env!("CARGO_PKG_VERSION"),
+        cfg.to_toml()
+    );
+    write_atomic(&cfg_path, text.as_bytes()).map_err(io("writing config.toml"))
+}
+
+fn shared_stage(
+    cfg: &ExperimentConfig,
+    dir: &Path,
+    events: &(dyn Fn(Event) + Sync),
+) -> Result<Shared, ExperimentError> {
+    let sdir = dir.join("shared");
+    let info_path = sdir.join("shared.json");
+    if info_path.exists() {
+        let text = std::fs::read_to_string(&info_path).map_err(io("reading shared.json"))?;
+        let info: SharedInfo = serde_json::from_str(&text).map_err(io("parsing shared.json"))?;
+        let ik = IkModel::load(&sdir.join("ik.json")).map_err(stage("loading the MLP"))?;
+        let text =
+            std::fs::read_to_string(sdir.join("target.json")).map_err(io("reading target.json"))?;
+        let target: TargetRecording =
+            serde_json::from_str(&text).map_err(io("parsing target.json"))?;
+        return Ok(Shared { ik, target, info });
+    }
+    let mut robot = SimArm::new(cfg.sim.clone(), cfg.seeds.robot).map_err(stage("simulator"))?;
+    events(Event::Stage(format!("babbling {} samples", cfg.babble.points)));
+    let mut progress = |done: usize, total: usize| {
+        if done % 50 == 0 || done == total {
+            events(Event::Progress { stage: "babbling", done, total });
+        }
+    };
+    let data =
+        babble(&mut robot, &cfg.babble, derive_seed(cfg.seeds.data, "babble", 0), &mut progress)
+            .map_err(stage("babbling"))?;
+    data.save(&sdir.join("dataset")).map_err(stage("saving the dataset"))?;
+    events(Event::Stage("training the MLP".into()));
+    let (x, y) = data.valid_xy();
+    let (ik, report) =
+        IkModel::train(&cfg.ik, Mapping::Static, &x, &y, derive_seed(cfg.seeds.data, "mlp", 0))
+            .map_err(stage("training the MLP"))?;
+    ik.save(&sdir.join("ik.json")).map_err(stage("saving the MLP"))?;
+    events(Event::Stage("recording the target".into()));
+    let target = record_target(&mut robot, &cfg.target).map_err(stage("recording the target"))?;
+    let noise = replay_mse(&mut robot, &target, cfg.noise_floor_repeats, cfg.target.settle_ticks)
+        .map_err(stage("replaying the sines"))?;
+    let t = Target::new(target.target_px.clone()).map_err(stage("target"))?;
+    t.write_csv(&sdir.join("target.csv")).map_err(io("writing target.csv"))?;
+    t.write_npy(&sdir.join("target.npy")).map_err(io("writing target.npy"))?;
+    write_json(&sdir.join("target.json"), &target).map_err(io("writing target.json"))?;
+    let mut mlp_only = Vec::new();
+    if cfg.mlp_only_repeats > 0 {
+        events(Event::Stage(format!("the MLP alone, {} times", cfg.mlp_only_repeats)));
+        let mut robot = fresh_robot(cfg, &target.commands)?;
+        let cmds: Vec<Joints> = target.target_px.iter().map(|p| ik.joints(*p)).collect();
+        for _ in 0..cfg.mlp_only_repeats {
+            let rec =
+                play(&mut robot, &cmds, &MovementTiming::default()).map_err(stage("MLP alone"))?;
+            mlp_only.push(mse_px2(&rec.pos_px, &target.target_px));
+        }
+    }
+    let info = SharedInfo {
+        samples: data.len(),
+        valid_samples: data.valid_count(),
+        ik_report: serde_json::to_value(&report).unwrap_or(serde_json::Value::Null),
+        noise_floor_mse_px2: noise,
+        target_gap_px: target.gap_after_px,
+        mlp_only_repeats_mse_px2: mlp_only,
+    };
+    write_json(&info_path, &info).map_err(io("writing shared.json"))?;
+    Ok(Shared { ik, target, info })
+}
+
+/// A reservoir ready for the conditions of one run.
+enum Features {
+    Static(Arc<Matrix>),
+    Theta { ensemble: Arc<EsnEnsemble>, scaling: InputScaling },
+}
+
+fn reservoir_seed(cfg: &ExperimentConfig, kind: &str, run: usize) -> u64 {
+    derive_seed(cfg.seeds.reservoir, kind, run as u64)
+}
+
+fn features_for_run(
+    cfg: &ExperimentConfig,
+    run: usize,
+    target: &Target,
+    cache: Option<&Path>,
+    events: &(dyn Fn(Event) + Sync),
+) -> Result<Vec<(ReservoirChoice, Features)>, ExperimentError> {
+    let kinds: std::collections::BTreeSet<ReservoirChoice> =
+        cfg.conditions.iter().map(|c| c.reservoir).collect();
+    let yd = target.to_matrix();
+    let yd_scaling = InputScaling::fit(&yd).map_err(stage("input scaling"))?;
+    let mut out = Vec::new();
+    for kind in kinds {
+        match kind {
+            ReservoirChoice::Rebasics => {
+                let seed = reservoir_seed(cfg, "rebasics", run);
+                let c = &cfg.reservoirs.rebasics;
+                events(Event::Stage(format!("reBASICS {} × {} (run {run})", c.modules, c.neurons)));
+                let r = match cache {
+                    Some(dir) => Rebasics::build_cached(c, seed, dir).map(|(r, _)| r),
+                    None => Rebasics::build(c, seed),
+                }
+                .map_err(stage("building reBASICS"))?;
+                out.push((kind, Features::Static(Arc::new(r.features().clone()))));
+            }
+            ReservoirChoice::Esn => {
+                let c = purkinje_reservoir::EsnEnsembleConfig {
+                    inputs: 2,
+                    ..cfg.reservoirs.esn.clone()
+                };
+                events(Event::Stage(format!(
+                    "ESN ensemble {} × {} (run {run})",
+                    c.modules, c.neurons
+                )));
+                let e = EsnEnsemble::build(&c, reservoir_seed(cfg, "esn", run))
+                    .map_err(stage("building the ESN ensemble"))?;
+                let input = yd_scaling.apply(&yd).map_err(stage("ESN input"))?;
+                let f = e.features(&input).map_err(stage("running the ESN ensemble"))?;
+                out.push((kind, Features::Static(Arc::new(f))));
+            }
+            ReservoirChoice::EsnTheta => {
+                let c = purkinje_reservoir::EsnEnsembleConfig {
+                    inputs: 6,
+                    ..cfg.reservoirs.esn.clone()
+                };
+                events(Event::Stage(format!(
+                    "ESN ensemble [y_d; θ] {} × {} (run {run})",
+                    c.modules, c.neurons
+                )));
+                let e = EsnEnsemble::build(&c, reservoir_seed(cfg, "esn-theta", run))
+                    .map_err(stage("building the ESN ensemble"))?;
+                let scaling = yd_scaling.concat(&InputScaling::joint_percent(4));
+                out.push((kind, Features::Theta { ensemble: Arc::new(e), scaling }));
+            }
+            ReservoirChoice::None => {}
+        }
+    }
+    Ok(out)
+}
+
+fn theta_features(
+    ensemble: &EsnEnsemble,
+    scaling: &InputScaling,
+    target: &Target,
+    theta: &[Joints],
+) -> Result<Matrix, ExperimentError> {
+    let mut m = Matrix::zeros(target.len(), 6);
+    for t in 0..target.len() {
+        let p = target.pos_px[t];
+        let th = theta.get(t).copied().unwrap_or_default();
+        let row = m.row_mut(t);
+        row[0] = p.x;
+        row[1] = p.y;
+        row[2..].copy_from_slice(&th.0);
+    }
+    let input = scaling.apply(&m).map_err(stage("ESN [y_d; θ] input"))?;
+    ensemble.features(&input).map_err(stage("running the ESN ensemble"))
+}
+
+fn joints_matrix(j: &[Joints]) -> Matrix {
+    Matrix { rows: j.len(), cols: 4, data: j.iter().flat_map(|x| x.0).collect() }
+}
+
+fn save_step(dir: &Path, out: &StepOutcome) -> Result<(), ExperimentError> {
+    let d = dir.join(format!("step-{:03}", out.log.step));
+    let w =
+        |name: &str, m: Matrix| m.write_npy(&d.join(name)).map_err(io(format!("writing {name}")));
+    w("commands.npy", joints_matrix(&out.movement.commands))?;
+    w("joints_pct.npy", joints_matrix(&out.movement.joints_pct))?;
+    w("desired_joints.npy", joints_matrix(&out.desired_joints))?;
+    w(
+        "pos_px.npy",
+        Matrix {
+            rows: out.movement.pos_px.len(),
+            cols: 2,
+            data: out.movement.pos_px.iter().flat_map(|p| [p.x, p.y]).collect(),
+        },
+    )?;
+    w(
+        "corrections.npy",
+        Matrix {
+            rows: out.corrections.len(),
+            cols: 6,
+            data: out.corrections.iter().flat_map(|c| *c).collect(),
+        },
+    )?;
+    Ok(())
+}
+
+fn write_log(dir: &Path, state: &LoopState) -> Result<(), ExperimentError> {
+    let mut t = Table::new([
+        "step",
+        "mse_px2",
+        "rmse_px",
+        "rmse_cm",
+        "mean_distance_px",
+        "angle_rms_pct",
+        "best_mse_px2",
+        "is_best",
+        "lost_ticks",
+        "clamped_ticks",
+        "max_correction_px",
+        "max_correction_pct",
+        "lead_ticks",
+        "fit_loss_before",
+        "fit_loss_after",
+        "ridge_loss",
+    ]);
+    for s in &state.log {
+        t.rows.push(vec![
+            s.step as f64,
+            s.mse_px2,
+            s.rmse_px,
+            s.rmse_cm,
+            s.mean_distance_px,
+            s.angle_rms_pct,
+            s.best_mse_px2,
+            f64::from(u8::from(s.is_best)),
+            s.lost_ticks as f64,
+            s.clamped_ticks as f64,
+            s.max_correction_px,
+            s.max_correction_pct,
+            s.lead_ticks as f64,
+            s.fit_loss_before,
+            s.fit_loss_after,
+            s.ridge_loss,
+        ]);
+    }
+    t.write_csv(&dir.join("steps.csv")).map_err(io("writing steps.csv"))
+}
+
+/// The folder of one run of one condition.
+pub fn run_dir(out: &Path, condition: &str, run: usize) -> PathBuf {
+    out.join("runs").join(condition).join(format!("run-{run}"))
+}
+
+fn run_job(
+    cfg: &ExperimentConfig,
+    cond: &ConditionConfig,
+    run: usize,
+    shared: &Shared,
+    target: &Target,
+    features: Option<&Features>,
+    out_dir: &Path,
+    events: &(dyn Fn(Event) + Sync),
+) -> Result<RunResult, ExperimentError> {
+    let dir = run_dir(out_dir, &cond.name, run);
+    let result_path = dir.join("result.json");
+    if result_path.exists() {
+        let text = std::fs::read_to_string(&result_path).map_err(io("reading result.json"))?;
+        return serde_json::from_str(&text).map_err(io("parsing result.json"));
+    }
+    let lerr = |source| ExperimentError::Loop { condition: cond.name.clone(), run, source };
+    let state_path = dir.join("state.json");
+    let mut robot = fresh_robot(cfg, &shared.target.commands)?;
+    let mut lp = if state_path.exists() {
+        let text = std::fs::read_to_string(&state_path).map_err(io("reading state.json"))?;
+        let state: LoopState = serde_json::from_str(&text).map_err(io("parsing state.json"))?;
+        // replay the completed steps on the fresh robot
+        for k in 0..state.step {
+            let p = dir.join(format!("step-{k:03}")).join("commands.npy");
+            let m = Matrix::read_npy(&p).map_err(io(format!("reading {}", p.display())))?;
+            let cmds: Vec<Joints> = (0..m.rows)
+                .map(|r| Joints([m.get(r, 0), m.get(r, 1), m.get(r, 2), m.get(r, 3)]))
+                .collect();
+            play(&mut robot, &cmds, &cond.loop_config.timing)
+                .map_err(stage("replaying a saved step"))?;
+        }
+        CerebellarLoop::from_state(cond.loop_config.clone(), target.clone(), state).map_err(lerr)?
+    } else {
+        CerebellarLoop::new(cond.loop_config.clone(), target.clone()).map_err(lerr)?
+    };
+    let ik = &shared.ik;
+    let theta_for = |lp: &CerebellarLoop, source: ThetaSource| -> Vec<Joints> {
+        let s = lp.state();
+        let v = match source {
+            ThetaSource::Achieved => &s.last_joints_pct,
+            ThetaSource::Commanded => &s.last_commands,
+        };
+        if v.is_empty() { target.pos_px.iter().map(|p| ik.joints(*p)).collect() } else { v.clone() }
+    };
+    match features {
+        Some(Features::Static(m)) => lp.set_features(m).map_err(lerr)?,
+        Some(Features::Theta { ensemble, scaling, .. }) => {
+            let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
+            lp.set_features(&f).map_err(lerr)?;
+        }
+        None => {}
+    }
+    while !lp.is_done() {
+        let out = lp.step(&mut robot, |p| ik.joints(p)).map_err(lerr)?;
+        save_step(&dir, &out)?;
+        write_log(&dir, lp.state())?;
+        write_json(&state_path, lp.state()).map_err(io("writing state.json"))?;
+        events(Event::Step {
+            condition: cond.name.clone(),
+            run,
+            step: out.log.step,
+            mse_px2: out.log.mse_px2,
+            best_mse_px2: out.log.best_mse_px2,
+            done: out.stopped.is_some(),
+        });
+        if !lp.is_done() {
+            if let Some(Features::Theta { ensemble, scaling, .. }) = features {
+                let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
+                lp.set_features(&f).map_err(lerr)?;
+            }
+        }
+    }
+    let s = lp.state();
+    let best = s.best.as_ref();
+    let result = RunResult {
+        condition: cond.name.clone(),
+        run,
+        mse_px2: s.log.iter().map(|l| l.mse_px2).collect(),
+        best_mse_px2: best.map_or(f64::NAN, |b| b.mse_px2),
+        best_step: best.map_or(0, |b| b.step),
+        steps: s.log.len(),
+        stop: format!("{:?}", s.stopped),
+        lead_ticks: s.lead_ticks,
+    };
+    write_json(&result_path, &result).map_err(io("writing result.json"))?;
+    Ok(result)
+}
+
+/// Runs (or resumes) an experiment into `opts.out_dir`.
+pub fn run_experiment(
+    cfg: &ExperimentConfig,
+    opts: &RunOptions,
+    events: &(dyn Fn(Event) + Sync),
+) -> Result<ExperimentOutput, ExperimentError> {
+    match opts.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .map_err(stage("thread pool"))?
+            .install(|| run_inner(cfg, opts, events)),
+        None => run_inner(cfg, opts, events),
+    }
+}
+
+fn run_inner(
+    cfg: &ExperimentConfig,
+    opts: &RunOptions,
+    events: &(dyn Fn(Event) + Sync),
+) -> Result<ExperimentOutput, ExperimentError> {
+    cfg.validate().map_err(stage("config"))?;
+    prepare_dir(cfg, opts)?;
+    let dir = &opts.out_dir;
+    let shared = shared_stage(cfg, dir, events)?;
+    let target = Target::new(shared.target.target_px.clone()).map_err(stage("target"))?;
+    let mut runs = Vec::new();
+    let mut kept = Vec::new();
+    for run in 0..cfg.runs {
+        let feats = features_for_run(cfg, run, &target, opts.cache_dir.as_deref(), events)?;
+        for (kind, f) in &feats {
+            if run == 0 {
+                if let Features::Static(m) = f {
+                    kept.push((*kind, m.clone()));
+                }
+            }
+        }
+        events(Event::Stage(format!("training run {} of {}", run + 1, cfg.runs)));
+        let results: Vec<Result<RunResult, ExperimentError>> = cfg
+            .conditions
+            .par_iter()
+            .map(|c| {
+                let f = feats.iter().find(|(k, _)| *k == c.reservoir).map(|(_, f)| f);
+                run_job(cfg, c, run, &shared, &target, f, dir, events)
+            })
+            .collect();
+        for r in results {
+            runs.push(r?);
+        }
+    }
+    // order: conditions in config order, then runs
+    runs.sort_by_key(|r| (cfg.conditions.iter().position(|c| c.name == r.condition), r.run));
+    Ok(ExperimentOutput { config: cfg.clone(), shared, runs, features: kept })
+}
