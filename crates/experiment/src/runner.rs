@@ -41,6 +41,9 @@ pub struct RunOptions {
     pub force: bool,
     /// Worker threads (`None`: rayon's default, all cores). Results do not depend on it.
     pub threads: Option<usize>,
+    /// Testing aid: stop every job after this many completed training steps as if killed
+    /// (the run fails with [`ExperimentError::Interrupted`] and can be resumed).
+    pub stop_after_steps: Option<usize>,
 }
 
 /// What the runner reports while it works.
@@ -96,6 +99,9 @@ pub enum ExperimentError {
         /// The error.
         message: String,
     },
+    /// Stopped on purpose after a number of steps (`stop_after_steps`), as if killed.
+    #[error("stopped after {0} training steps (resume with --resume)")]
+    Interrupted(usize),
     /// A stage failed.
     #[error("{stage}: {message}")]
     Stage {
@@ -453,6 +459,7 @@ pub fn run_dir(out: &Path, condition: &str, run: usize) -> PathBuf {
     out.join("runs").join(condition).join(format!("run-{run}"))
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_job(
     cfg: &ExperimentConfig,
     cond: &ConditionConfig,
@@ -461,6 +468,7 @@ fn run_job(
     target: &Target,
     features: Option<&Features>,
     out_dir: &Path,
+    stop_after: Option<usize>,
     events: &(dyn Fn(Event) + Sync),
 ) -> Result<RunResult, ExperimentError> {
     let dir = run_dir(out_dir, &cond.name, run);
@@ -507,6 +515,9 @@ fn run_job(
         None => {}
     }
     while !lp.is_done() {
+        if stop_after.is_some_and(|n| lp.state().step >= n) {
+            return Err(ExperimentError::Interrupted(lp.state().step));
+        }
         let out = lp.step(&mut robot, |p| ik.joints(p)).map_err(lerr)?;
         save_step(&dir, &out)?;
         write_log(&dir, lp.state())?;
@@ -585,7 +596,7 @@ fn run_inner(
             .par_iter()
             .map(|c| {
                 let f = feats.iter().find(|(k, _)| *k == c.reservoir).map(|(_, f)| f);
-                run_job(cfg, c, run, &shared, &target, f, dir, events)
+                run_job(cfg, c, run, &shared, &target, f, dir, opts.stop_after_steps, events)
             })
             .collect();
         for r in results {

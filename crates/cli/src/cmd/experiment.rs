@@ -52,6 +52,9 @@ pub struct Common {
     /// Skip the report (report.md, report.html, plots).
     #[arg(long)]
     pub no_report: bool,
+    /// Testing aid: stop every condition after N training steps as if killed.
+    #[arg(long, hide = true, value_name = "N")]
+    pub stop_after_steps: Option<usize>,
 }
 
 impl Common {
@@ -90,6 +93,7 @@ pub fn execute(
         resume: common.resume,
         force: common.force,
         threads: common.threads,
+        stop_after_steps: common.stop_after_steps,
     };
     let multi = MultiProgress::new();
     if out.quiet {

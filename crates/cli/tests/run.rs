@@ -1,0 +1,189 @@
+//! `purkinje run`, `purkinje experiment`, `purkinje config` end to end on a small config.
+
+use std::path::Path;
+use std::process::Command;
+
+const SMALL: &str = r#"
+name = "small"
+noise_floor_repeats = 1
+mlp_only_repeats = 1
+runs = 1
+[babble]
+points = 120
+[reservoirs.rebasics]
+modules = 12
+neurons = 30
+[[conditions]]
+name = "thesis"
+reservoir = "rebasics"
+[conditions.loop]
+max_steps = 3
+timing = { settle_ticks = 30, rest_ticks = 30 }
+[[conditions]]
+name = "recommended"
+reservoir = "rebasics"
+[conditions.loop]
+paths = "input"
+auto_lead = true
+kappa = 0.5
+max_steps = 3
+timing = { settle_ticks = 30, rest_ticks = 30 }
+"#;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_purkinje"))
+}
+
+fn run_small(dir: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let cfg = dir.join("small.toml");
+    std::fs::write(&cfg, SMALL).unwrap();
+    bin()
+        .args(["--quiet", "run", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(out)
+        .arg("--no-cache")
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+/// Every file under `dir` (relative path, bytes), except summary.json (holds wall-clock seconds).
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = vec![];
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().display().to_string();
+                if rel != "summary.json" {
+                    out.push((rel, std::fs::read(&p).unwrap()));
+                }
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn run_writes_summary_and_refuses_an_existing_dir_and_is_thread_count_independent() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let o = run_small(dir.path(), &a, &["--threads", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(a.join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for key in [
+        "mlp_only_mse_px2",
+        "best_mse_px2",
+        "best_step",
+        "steps",
+        "rmse_cm",
+        "conditions",
+        "degree_of_correlation",
+        "noise_floor_mse_px2",
+        "seconds",
+    ] {
+        assert!(v.get(key).is_some(), "summary.json lacks {key}: {text}");
+    }
+    let conds = v["conditions"].as_array().unwrap();
+    assert_eq!(conds.len(), 2);
+    for c in conds {
+        assert!(
+            c["name"].is_string() && c["best_mse_px2"].is_number() && c["best_step"].is_number()
+        );
+    }
+    assert!(v["best_mse_px2"].as_f64().unwrap() <= v["mlp_only_mse_px2"].as_f64().unwrap());
+    assert!(a.join("report.md").exists() && a.join("report.html").exists());
+    assert!(a.join("config.toml").exists());
+
+    // an existing directory is refused without --resume / --force
+    let o = run_small(dir.path(), &a, &[]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--resume") && err.contains("--force"), "{err}");
+
+    // --resume of a finished directory gives the same files
+    let o = run_small(dir.path(), &a, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // the same seeds with 2 threads: bit-identical files
+    let b = dir.path().join("b");
+    let o = run_small(dir.path(), &b, &["--threads", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (fa, fb) = (files(&a), files(&b));
+    assert_eq!(fa.len(), fb.len());
+    for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
+        assert_eq!(na, nb);
+        assert!(ba == bb, "{na} differs between 1 and 2 threads");
+    }
+}
+
+#[test]
+fn killed_run_resumes_to_identical_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full");
+    assert!(run_small(dir.path(), &full, &[]).status.success());
+    // killed after training step 1 (steps 0 and 1 done), then resumed: step 2 onward
+    let cut = dir.path().join("cut");
+    let o = run_small(dir.path(), &cut, &["--stop-after-steps", "2"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("stopped after 2 training steps"));
+    let state: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(cut.join("runs/thesis/run-0/state.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(state["step"].as_u64(), Some(2));
+    let o = run_small(dir.path(), &cut, &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (fa, fb) = (files(&full), files(&cut));
+    assert_eq!(fa.len(), fb.len());
+    for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
+        assert_eq!(na, nb);
+        assert!(ba == bb, "{na} differs after resume");
+    }
+}
+
+#[test]
+fn config_default_prints_a_config_that_parses_and_bad_keys_are_named() {
+    let o = bin().args(["config", "--default"]).output().unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("[[conditions]]") && text.contains("recommended"), "{text}");
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("d.toml");
+    std::fs::write(&p, &text).unwrap();
+    let o = bin().arg("config").arg(&p).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    std::fs::write(&p, SMALL.replace("kappa = 0.5", "kappa = -0.5")).unwrap();
+    let o = bin()
+        .args(["run", "--config"])
+        .arg(&p)
+        .arg("--out")
+        .arg(dir.path().join("x"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("conditions[1].loop.kappa"), "{err}");
+
+    std::fs::write(&p, SMALL.replace("kappa = 0.5", "kapa = 0.5")).unwrap();
+    let o = bin()
+        .args(["run", "--config"])
+        .arg(&p)
+        .arg("--out")
+        .arg(dir.path().join("y"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("kapa"));
+
+    let o = bin().args(["experiment", "nonsense"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("neither a preset"));
+}
