@@ -334,7 +334,7 @@ mod tests {
                 300.0 + 150.0 * a.cos() + 100.0 * (a + b).cos(),
                 300.0 + 150.0 * a.sin() + 100.0 * (a + b).sin(),
             );
-            let seen = !self.blind && self.tick % 7 != 0;
+            let seen = !self.blind && !self.tick.is_multiple_of(7);
             Ok(Observation {
                 tick: self.tick,
                 joints_pct: self.last,

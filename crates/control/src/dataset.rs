@@ -267,14 +267,14 @@ impl Dataset {
             }
             let valid = get(13);
             let pixel = match valid {
-                v if v == 1.0 => {
+                1.0 => {
                     if !(get(10).is_finite() && get(11).is_finite()) {
                         let k = if get(10).is_finite() { 11 } else { 10 };
                         return Err(bad(k, "a finite pixel on a valid sample"));
                     }
                     Some(Pixel::new(get(10), get(11)))
                 }
-                v if v == 0.0 => None,
+                0.0 => None,
                 _ => return Err(bad(13, "0 or 1")),
             };
             let time_s = if get(1).is_finite() { get(1) } else { tick * TICK_S };

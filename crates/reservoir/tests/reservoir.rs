@@ -1,6 +1,8 @@
 //! Integration tests of the ensemble contracts: determinism across thread counts, module
 //! independence from M, and reBASICS selection.
 
+#![allow(clippy::unwrap_used)]
+
 use purkinje_core::Matrix;
 use purkinje_reservoir::rebasics::std_dev;
 use purkinje_reservoir::{EsnEnsemble, EsnEnsembleConfig, Rebasics, RebasicsConfig};
