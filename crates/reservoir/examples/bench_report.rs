@@ -54,6 +54,28 @@ fn main() {
         total * 1e3,
         (total - build) * 1e3
     );
+    for tol in [1e-12, 1e-9] {
+        let fast_cfg = RebasicsConfig { settle_tolerance: tol, ..cfg.clone() };
+        let (mut same, mut settled_fast, mut settle_step) = (0, 0, 0);
+        let t_fast = per(n_c, |a| {
+            let seed = candidate_seed(0, "rebasics", 0, a as u32);
+            let c = thesis_candidate(&fast_cfg, &mut rng(seed)).expect("candidate");
+            settled_fast += usize::from(c.settled_at.is_some());
+            settle_step += c.settled_at.unwrap_or(708);
+            c.accepted
+        });
+        for a in 0..n_c {
+            let seed = candidate_seed(0, "rebasics", 0, a as u32);
+            let exact = thesis_candidate(&cfg, &mut rng(seed)).expect("candidate");
+            let fast = thesis_candidate(&fast_cfg, &mut rng(seed)).expect("candidate");
+            same += usize::from(exact.accepted == fast.accepted);
+        }
+        println!(
+            "settle_tolerance {tol:e}: build+run {:.3} ms, settled {settled_fast}/{n_c} (mean step {}), same decision {same}/{n_c}",
+            t_fast * 1e3,
+            settle_step / n_c
+        );
+    }
     let m = EsnModule::draw(&mut rng(5), 100, 1, 1.0, 1.2, 0.5).expect("module");
     let run100 = per(300, |_| m.run_readout(708, |t| vec![if t < 26 { 5.0 } else { 0.0 }]));
     println!("run 100 x 708 steps (no early stop): {:.3} ms", run100 * 1e3);

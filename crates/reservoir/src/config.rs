@@ -168,11 +168,13 @@ pub struct RebasicsConfig {
     /// Candidates drawn per module before giving up with an error (default 10 000; about 1
     /// candidate in 75 passes at the defaults).
     pub max_attempts: u32,
-    /// Early rejection: a candidate whose state changes by at most this much (max-abs over
-    /// neurons, against one or two steps before) after the pulse has settled on a fixed point
-    /// (or a 2-cycle) and is
-    /// rejected without simulating to the end (default 0 = only an exact, bit-identical fixed
-    /// point, which changes no result; a positive value is faster but approximate).
+    /// Early rejection: once a candidate's state changes by at most this much (max-abs over
+    /// neurons, against one or two steps before) after the pulse, it has settled on a fixed
+    /// point (or a 2-cycle) and the rest of its run is filled in instead of simulated.
+    /// Default 1e-9: on 400 sampled thesis candidates it gave the same accept/reject decision
+    /// as the full run for every one, 26 % faster per candidate (BENCHMARKS.md); a filled-in
+    /// readout differs from the simulated one by about the tolerance. 0 = only an exact,
+    /// bit-identical fixed point (changes no result).
     pub settle_tolerance: f64,
 }
 
@@ -190,7 +192,7 @@ impl Default for RebasicsConfig {
             used_steps: 600,
             min_std: 0.05,
             max_attempts: 10_000,
-            settle_tolerance: 0.0,
+            settle_tolerance: 1e-9,
         }
     }
 }

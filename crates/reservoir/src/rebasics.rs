@@ -419,7 +419,12 @@ mod tests {
         // g = 0.3 contracts onto a fixed point well inside the run, g = 1.2 mostly does not.
         let mut settled = 0;
         for (g, a) in (0..10).map(|a| (0.3, a)).chain((0..10).map(|a| (1.2, a))) {
-            let cfg = RebasicsConfig { modules: 1, spectral_radius: g, ..Default::default() };
+            let cfg = RebasicsConfig {
+                modules: 1,
+                spectral_radius: g,
+                settle_tolerance: 0.0,
+                ..Default::default()
+            };
             let never = RebasicsConfig { settle_tolerance: -1.0, ..cfg.clone() };
             let s = candidate_seed(5, "rebasics", 0, a);
             let fast = thesis_candidate(&cfg, &mut rng(s)).unwrap();
@@ -429,6 +434,25 @@ mod tests {
             settled += usize::from(fast.settled_at.is_some());
         }
         assert!(settled > 0, "no candidate reached a fixed point: the shortcut is untested");
+    }
+
+    #[test]
+    fn default_settle_tolerance_keeps_decisions_and_outputs_within_tolerance() {
+        // The default (1e-9) fills in a settled run: same accept decision as simulating every
+        // step, and a readout within a few tolerances of the simulated one.
+        let cfg = RebasicsConfig { modules: 1, ..Default::default() };
+        let never = RebasicsConfig { settle_tolerance: -1.0, ..cfg.clone() };
+        let mut settled = 0;
+        for a in 0..40 {
+            let s = candidate_seed(9, "rebasics", 0, a);
+            let fast = thesis_candidate(&cfg, &mut rng(s)).unwrap();
+            let slow = thesis_candidate(&never, &mut rng(s)).unwrap();
+            assert_eq!(fast.accepted, slow.accepted, "attempt {a}");
+            let worst = fast.output.iter().zip(&slow.output).map(|(p, q)| (p - q).abs());
+            assert!(worst.fold(0.0, f64::max) < 1e-7, "attempt {a}");
+            settled += usize::from(fast.settled_at.is_some());
+        }
+        assert!(settled > 0, "no candidate settled: the shortcut is untested");
     }
 
     #[test]
