@@ -1,5 +1,7 @@
 //! `purkinje run`, `purkinje experiment`, `purkinje config` end to end on a small config.
 
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
 use std::path::Path;
 use std::process::Command;
 

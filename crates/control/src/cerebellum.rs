@@ -626,7 +626,7 @@ impl CerebellarLoop {
             Paths::Both => match self.config.schedule {
                 Schedule::Simultaneous => Updated::Both,
                 Schedule::Alternating => {
-                    if step % 2 == 0 {
+                    if step.is_multiple_of(2) {
                         Updated::Input
                     } else {
                         Updated::Angle

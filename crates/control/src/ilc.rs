@@ -6,7 +6,7 @@
 /// `sigma_ticks` (truncated at 3σ and renormalised at the ends). `sigma_ticks <= 0` returns
 /// `x` unchanged.
 pub fn zero_phase_lowpass(x: &[f64], sigma_ticks: f64) -> Vec<f64> {
-    if !(sigma_ticks > 0.0) || x.is_empty() {
+    if sigma_ticks.is_nan() || sigma_ticks <= 0.0 || x.is_empty() {
         return x.to_vec();
     }
     let half = (3.0 * sigma_ticks).ceil() as isize;

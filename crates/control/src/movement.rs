@@ -138,7 +138,8 @@ mod tests {
         fn step(&mut self, c: Joints) -> Result<Observation, RobotError> {
             self.last = c.clamped_command();
             self.tick += 1;
-            let pixel = (self.tick % 3 != 0).then_some(Pixel::new(self.last[0], self.last[1]));
+            let pixel =
+                (!self.tick.is_multiple_of(3)).then_some(Pixel::new(self.last[0], self.last[1]));
             Ok(Observation { tick: self.tick, joints_pct: self.last, pixel, depth_mm: None })
         }
         fn tick(&self) -> u64 {

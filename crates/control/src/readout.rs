@@ -210,10 +210,10 @@ impl Gram {
         for i in 0..m {
             let gi = &self.g[i * m..(i + 1) * m];
             let mut s: f64 = gi.iter().zip(w).map(|(a, b)| a * b).sum();
-            if mu > 0.0 {
-                if let Some(h) = &self.h {
-                    s += mu * h[i * m..(i + 1) * m].iter().zip(w).map(|(a, b)| a * b).sum::<f64>();
-                }
+            if mu > 0.0
+                && let Some(h) = &self.h
+            {
+                s += mu * h[i * m..(i + 1) * m].iter().zip(w).map(|(a, b)| a * b).sum::<f64>();
             }
             out[i] = s;
         }
@@ -326,10 +326,7 @@ impl Cholesky {
             y[i] = (y[i] - s) / self.l[i * n + i];
         }
         for i in (0..n).rev() {
-            let mut s = 0.0;
-            for j in i + 1..n {
-                s += self.l[j * n + i] * y[j];
-            }
+            let s: f64 = (i + 1..n).map(|j| self.l[j * n + i] * y[j]).sum();
             y[i] = (y[i] - s) / self.l[i * n + i];
         }
         y
@@ -340,10 +337,10 @@ impl Cholesky {
 pub fn ridge_factor(gram: &Gram, mu: f64, lambda: f64) -> Result<Cholesky, SolveError> {
     let m = gram.m;
     let mut a = gram.g.clone();
-    if mu > 0.0 {
-        if let Some(h) = &gram.h {
-            a.iter_mut().zip(h).for_each(|(x, y)| *x += mu * y);
-        }
+    if mu > 0.0
+        && let Some(h) = &gram.h
+    {
+        a.iter_mut().zip(h).for_each(|(x, y)| *x += mu * y);
     }
     for i in 0..m {
         a[i * m + i] += lambda;
@@ -412,8 +409,7 @@ impl Rls {
         }
         let denom = 1.0 + r.iter().zip(&pr).map(|(a, b)| a * b).sum::<f64>();
         let k: Vec<f64> = pr.iter().map(|x| x / denom).collect();
-        for i in 0..m {
-            let ki = k[i];
+        for (i, &ki) in k.iter().enumerate() {
             let row = &mut self.p[i * m..(i + 1) * m];
             for (pij, prj) in row.iter_mut().zip(&pr) {
                 *pij -= ki * prj;

@@ -1,6 +1,8 @@
 //! The cerebellar loop on toy plants: the sign conventions of both paths, every learner,
 //! the ILC baseline on a delayed plant, the divergence guard, resume.
 
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
 use purkinje_control::cerebellum::{
     CerebellarLoop, Learner, LoopConfig, LoopState, Paths, Schedule, StopReason,
 };

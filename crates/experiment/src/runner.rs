@@ -248,7 +248,7 @@ fn shared_stage(
     let mut robot = SimArm::new(cfg.sim.clone(), cfg.seeds.robot).map_err(stage("simulator"))?;
     events(Event::Stage(format!("babbling {} samples", cfg.babble.points)));
     let mut progress = |done: usize, total: usize| {
-        if done % 50 == 0 || done == total {
+        if done.is_multiple_of(50) || done == total {
             events(Event::Progress { stage: "babbling", done, total });
         }
     };
@@ -530,11 +530,11 @@ fn run_job(
             best_mse_px2: out.log.best_mse_px2,
             done: out.stopped.is_some(),
         });
-        if !lp.is_done() {
-            if let Some(Features::Theta { ensemble, scaling, .. }) = features {
-                let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
-                lp.set_features(&f).map_err(lerr)?;
-            }
+        if !lp.is_done()
+            && let Some(Features::Theta { ensemble, scaling, .. }) = features
+        {
+            let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
+            lp.set_features(&f).map_err(lerr)?;
         }
     }
     let s = lp.state();
@@ -584,10 +584,10 @@ fn run_inner(
     for run in 0..cfg.runs {
         let feats = features_for_run(cfg, run, &target, opts.cache_dir.as_deref(), events)?;
         for (kind, f) in &feats {
-            if run == 0 {
-                if let Features::Static(m) = f {
-                    kept.push((*kind, m.clone()));
-                }
+            if run == 0
+                && let Features::Static(m) = f
+            {
+                kept.push((*kind, m.clone()));
             }
         }
         events(Event::Stage(format!("training run {} of {}", run + 1, cfg.runs)));
