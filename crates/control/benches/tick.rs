@@ -3,6 +3,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use purkinje_control::cerebellum::{CerebellarLoop, LoopConfig};
+use purkinje_control::readout::OutputScaling;
 use purkinje_control::target::Target;
 use purkinje_core::{Matrix, Pixel};
 use purkinje_ik::{IkModel, Mapping, MlpConfig};
@@ -27,8 +28,15 @@ fn bench(c: &mut Criterion) {
             f.set(i, j, ((i * 7 + j * 13) as f64 * 0.01).sin());
         }
     }
-    let mut l = CerebellarLoop::new(LoopConfig::default(), target).expect("loop");
+    let mut l = CerebellarLoop::new(LoopConfig::default(), target.clone()).expect("loop");
     l.set_features(&f).expect("features");
+    // a trained-looking state: output scales set and non-zero weights, so the readout runs
+    let mut state = l.state().clone();
+    state.out_scale = Some(OutputScaling { px: 40.0, pct: 5.0 });
+    state.w.iter_mut().enumerate().for_each(|(i, w)| *w = ((i % 17) as f64 - 8.0) * 1e-3);
+    let mut l = CerebellarLoop::from_state(LoopConfig::default(), target, state).expect("loop");
+    l.set_features(&f).expect("features");
+    assert!(l.correction_at(3).iter().any(|c| *c != 0.0), "the readout must be exercised");
     // a trained 2→10→4 MLP on a synthetic map
     let n = 200;
     let x = Matrix::from_vec(
