@@ -108,10 +108,8 @@ pub fn execute(
         .ok();
     let events = |e: Event| match e {
         Event::Stage(s) => {
-            if let Ok(mut b) = stage_bar.lock() {
-                if let Some(b) = b.take() {
-                    b.finish_and_clear();
-                }
+            if let Some(b) = stage_bar.lock().ok().and_then(|mut b| b.take()) {
+                b.finish_and_clear();
             }
             if !out.quiet {
                 let _ = multi.println(format!("· {s}"));
@@ -152,10 +150,8 @@ pub fn execute(
         }
     };
     let output = run_experiment(cfg, &opts, &events)?;
-    if let Ok(mut b) = stage_bar.lock() {
-        if let Some(b) = b.take() {
-            b.finish_and_clear();
-        }
+    if let Some(b) = stage_bar.lock().ok().and_then(|mut b| b.take()) {
+        b.finish_and_clear();
     }
     let summary = summarize(&output, start.elapsed().as_secs_f64());
     purkinje_core::io::write_json(&out_dir.join("summary.json"), &summary)
