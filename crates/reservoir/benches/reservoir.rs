@@ -2,6 +2,8 @@
 //! 100- and 1000-neuron modules, building a 1000-neuron module, and a memory-bandwidth probe
 //! (streaming the 8 MB weight matrix as many times as a 608-step run reads it).
 
+#![allow(clippy::unwrap_used)]
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -136,15 +136,15 @@ fn default_input() -> Matrix {
 fn read_input(path: &std::path::Path, inputs_expected: Option<usize>) -> anyhow::Result<Matrix> {
     let table = Table::read_csv(path, None)
         .with_context(|| format!("reading the input trajectory {}", path.display()))?;
-    if let Some(d) = inputs_expected {
-        if table.columns.len() != d {
-            anyhow::bail!(
-                "{}: {} columns ({}), expected {d}",
-                path.display(),
-                table.columns.len(),
-                table.columns.join(",")
-            );
-        }
+    if let Some(d) = inputs_expected
+        && table.columns.len() != d
+    {
+        anyhow::bail!(
+            "{}: {} columns ({}), expected {d}",
+            path.display(),
+            table.columns.len(),
+            table.columns.join(",")
+        );
     }
     for (i, row) in table.rows.iter().enumerate() {
         if let Some((c, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
