@@ -290,6 +290,16 @@ pub enum StopReason {
     Diverged,
 }
 
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StopReason::NoImprovement => "no new best (patience)",
+            StopReason::StepCap => "step cap",
+            StopReason::Diverged => "divergence guard",
+        })
+    }
+}
+
 /// Which outputs an update trained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

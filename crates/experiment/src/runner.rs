@@ -546,7 +546,7 @@ fn run_job(
         best_mse_px2: best.map_or(f64::NAN, |b| b.mse_px2),
         best_step: best.map_or(0, |b| b.step),
         steps: s.log.len(),
-        stop: format!("{:?}", s.stopped),
+        stop: s.stopped.map_or_else(|| "not stopped".to_string(), |r| r.to_string()),
         lead_ticks: s.lead_ticks,
     };
     write_json(&result_path, &result).map_err(io("writing result.json"))?;
