@@ -6,7 +6,7 @@ use std::path::Path;
 
 use purkinje_control::cerebellum::{Learner, LoopConfig, Paths};
 use purkinje_report::doc::{fmt_mean_std, fmt_num, fmt_p};
-use purkinje_report::{Report, ReportError, Table, Thesis, VsTable};
+use purkinje_report::{ConditionCurves, Report, ReportError, Table, Thesis, VsTable, figures};
 
 use crate::config::{ConditionConfig, ReservoirChoice};
 use crate::runner::ExperimentOutput;
@@ -312,7 +312,54 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
     r
 }
 
-/// Builds and writes `report.md` and `report.html` into `dir`.
+/// Draws the figures that the run's data supports into `dir/plots/` and adds them to `r`:
+/// MSE per training step (Fig. 5.5a, with the MLP alone repeated), best RMSE per condition
+/// (Fig. 5.5b), and the reservoir outputs of each ensemble (Fig. 5.11/5.12). A figure that
+/// cannot be drawn (e.g. no finite value) is replaced by a sentence saying why.
+pub fn add_figures(r: &mut Report, out: &ExperimentOutput, dir: &Path) {
+    let curves: Vec<ConditionCurves> = out
+        .config
+        .conditions
+        .iter()
+        .map(|c| ConditionCurves {
+            name: c.name.clone(),
+            mse_per_step: out
+                .runs
+                .iter()
+                .filter(|r| r.condition == c.name)
+                .map(|r| r.mse_px2.clone())
+                .collect(),
+        })
+        .collect();
+    let repeats = &out.shared.info.mlp_only_repeats_mse_px2;
+    let mut figures = vec![
+        ("MSE per training step", figures::mse_per_step(dir, &curves, Some(repeats))),
+        ("best RMSE", figures::best_rmse(dir, &curves)),
+    ];
+    for (kind, features) in &out.features {
+        let title = format!("{} outputs (first 80 modules)", kind.label());
+        let file = format!("reservoir-{}", kind.label());
+        figures.push((
+            "reservoir outputs",
+            figures::reservoir_outputs(dir, &file, &title, features, 80),
+        ));
+    }
+    let sec = r.section("Figures");
+    for (what, fig) in figures {
+        match fig {
+            Ok(f) => {
+                sec.figure(f);
+            }
+            Err(e) => {
+                sec.paragraph(format!("The {what} figure could not be drawn: {e}."));
+            }
+        }
+    }
+}
+
+/// Builds and writes `report.md` and `report.html` (with their figures) into `dir`.
 pub fn write_report(out: &ExperimentOutput, s: &Summary, dir: &Path) -> Result<(), ReportError> {
-    build_report(out, s).write(dir).map(|_| ())
+    let mut r = build_report(out, s);
+    add_figures(&mut r, out, dir);
+    r.write(dir).map(|_| ())
 }
