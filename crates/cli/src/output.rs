@@ -24,8 +24,8 @@ impl Output {
         Ok(())
     }
 
-    /// Prints an informational line on stderr unless quiet (or JSON mode, to keep stdout clean
-    /// it goes to stderr anyway).
+    /// Prints an informational line on stderr unless quiet (stderr in every mode, so JSON on
+    /// stdout stays clean).
     pub fn info(&self, line: impl AsRef<str>) {
         if !self.quiet {
             eprintln!("{}", line.as_ref());
