@@ -298,6 +298,12 @@ pub fn safe_command(command: Joints, previous: Joints, max_step_pct: Option<f64>
     }
 }
 
+/// Whole milliseconds, rounded up, so a silence that broke a limit of `L` ms is reported as more
+/// than `L` (truncation reported 200 ms for a silence of 200.4 ms against a 200 ms limit).
+fn millis_rounded_up(d: Duration) -> u64 {
+    d.as_micros().div_ceil(1000).min(u128::from(u64::MAX)) as u64
+}
+
 fn measured(sensors: &Mutex<SensorShared>, active: &[usize; N_JOINTS]) -> Joints {
     let s = lock(sensors);
     let st = s.estimator.state();
@@ -352,7 +358,7 @@ fn control_loop(
             let silent = s.last_valid.map_or(Duration::MAX, |t| woke.saturating_duration_since(t));
             if silent > plan.watchdog {
                 break Fault::Watchdog {
-                    silent_ms: silent.as_millis().min(u128::from(u64::MAX)) as u64,
+                    silent_ms: millis_rounded_up(silent),
                     limit_ms: plan.watchdog.as_millis() as u64,
                 };
             }
@@ -587,8 +593,16 @@ impl Robot for AffettoRobot {
 
 #[cfg(test)]
 mod tests {
+
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn regression_watchdog_silence_reported_above_the_limit() {
+        assert_eq!(millis_rounded_up(Duration::from_micros(200_400)), 201);
+        assert_eq!(millis_rounded_up(Duration::from_millis(200)), 200);
+        assert_eq!(millis_rounded_up(Duration::MAX), u64::MAX);
+    }
 
     proptest! {
         /// No command outside 5–95 % for any controller output, with or without rate limit.

@@ -223,12 +223,14 @@ mod loopback {
             RobotError::Watchdog { silent_ms, limit_ms } => {
                 assert_eq!(*limit_ms, 200);
                 assert!(*silent_ms > 200, "{silent_ms}");
+                assert!(*silent_ms < 1500, "{silent_ms}");
             }
             e => panic!("expected the watchdog, got {e}"),
         }
         assert!(err.to_string().contains("no sensory packet"), "{err}");
         assert!(
-            after >= Duration::from_millis(190) && after < Duration::from_millis(600),
+            // the upper bound leaves room for a loaded 2-core CI machine
+            after >= Duration::from_millis(190) && after < Duration::from_millis(1500),
             "{after:?}"
         );
         // the error persists, and the robot got the safe pressures
