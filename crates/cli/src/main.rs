@@ -70,13 +70,47 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// The error and its causes joined by ": ", leaving out a cause whose text the message
+/// already holds (many errors write their source into their own message).
+fn describe(err: &anyhow::Error) -> String {
+    let mut text = err.to_string();
+    for cause in err.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.contains(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", describe(&err));
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::describe;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("tiny.toml: {source}")]
+    struct Outer {
+        source: std::io::Error,
+    }
+
+    #[test]
+    fn regression_error_causes_are_not_repeated() {
+        let inner = std::io::Error::other("used_steps = 600: expected 120");
+        let err = anyhow::Error::new(Outer { source: inner }).context("reading the config");
+        assert_eq!(describe(&err), "reading the config: tiny.toml: used_steps = 600: expected 120");
+        let plain = anyhow::anyhow!("no such file").context("cannot read config x.toml");
+        assert_eq!(describe(&plain), "cannot read config x.toml: no such file");
     }
 }

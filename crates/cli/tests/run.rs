@@ -189,3 +189,66 @@ fn config_default_prints_a_config_that_parses_and_bad_keys_are_named() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("neither a preset"));
 }
+
+#[test]
+fn robot_seed_and_sim_params_go_into_the_saved_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("sim.toml");
+    std::fs::write(&params, "[camera]\npixel_noise_px = 0.25\n").unwrap();
+    let out = dir.path().join("out");
+    let o = run_small(
+        dir.path(),
+        &out,
+        &["--robot", "sim", "--robot-seed", "77", "--robot-config", params.to_str().unwrap()],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let saved = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    let saved: toml::Value = toml::from_str(&saved).unwrap();
+    assert_eq!(saved["seeds"]["robot"].as_integer(), Some(77));
+    assert_eq!(saved["sim"]["camera"]["pixel_noise_px"].as_float(), Some(0.25));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(v["robot"], "simulated arm");
+}
+
+#[test]
+fn loopback_run_on_an_absent_or_lost_affetto_stops_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let free = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
+    let (host, robot) = (free(), free());
+    let cfg = dir.path().join("robot.toml");
+    std::fs::write(&cfg, format!("listen = \"{host}\"\nrobot = \"{robot}\"\nwatchdog_ms = 200\n"))
+        .unwrap();
+    let affetto = ["--robot", "affetto", "--robot-config", cfg.to_str().unwrap()];
+
+    // nobody there: refused before anything is written
+    let out = dir.path().join("absent");
+    let o = run_small(dir.path(), &out, &affetto);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("cannot connect to Affetto") && err.contains("no sensory packets"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.exists());
+
+    // a virtual Affetto that goes away after 2 s, during babbling: the watchdog stops the run
+    let mut server = bin()
+        .args(["--quiet", "affetto", "serve", "--seconds", "2"])
+        .args(["--listen", &robot.to_string(), "--sensory-to", &host.to_string()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let out = dir.path().join("lost");
+    let o = run_small(dir.path(), &out, &affetto);
+    let _ = server.kill();
+    let _ = server.wait();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("babbling") && err.contains("no sensory packet"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // the resolved config was saved, so the run can be resumed once the robot is back
+    assert!(out.join("config.toml").exists());
+}

@@ -51,12 +51,23 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
     let cfg = &out.config;
     {
         let sec = r.section("Setup");
+        let robot = if out.robot == crate::runner::SIMULATED_ARM {
+            format!(
+                "Simulated Affetto arm (robot seed {}); every condition starts from a fresh \
+                 simulator warmed up by the same routine",
+                cfg.seeds.robot
+            )
+        } else {
+            format!(
+                "Robot: {}; the conditions took turns on it, each after the same warm-up routine",
+                out.robot
+            )
+        };
         sec.paragraph(format!(
-            "Simulated Affetto arm (robot seed {}), {} babbled samples ({} seen), MLP y→θ with hidden {:?}, \
-             target: the §4.6 joint sines recorded and extended to {} loops. {} condition(s) × {} run(s); \
-             every condition starts from a fresh simulator warmed up by the same routine. Training stops after \
-             5 steps without a new best MSE (or the step cap / divergence guard).",
-            cfg.seeds.robot,
+            "{robot}. {} babbled samples ({} seen), MLP y→θ with hidden {:?}, target: the §4.6 \
+             joint sines recorded and extended to {} loops. {} condition(s) × {} run(s). \
+             Training stops after 5 steps without a new best MSE (or the step cap / divergence \
+             guard).",
             out.shared.info.samples,
             out.shared.info.valid_samples,
             cfg.ik.hidden,

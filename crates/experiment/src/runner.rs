@@ -3,6 +3,12 @@
 //! simulator warmed up by the same routine, each resumable from its last completed training
 //! step.
 //!
+//! The robot is the simulated arm by default ([`RobotSource::Simulated`]). With
+//! [`RobotSource::Shared`] — a real Affetto, or any other [`Robot`] that exists once — every
+//! stage drives that one robot and the jobs run one after another; each job still starts with
+//! the same warm-up routine, and a resumed job warms up instead of replaying its completed
+//! steps (a physical robot's state cannot be restored by replay).
+//!
 //! Determinism: every job is sequential inside and independent of the others; reservoirs are
 //! built per run (shared by the conditions of that run, a paired comparison), so results are
 //! bit-identical whatever the thread count. Resume replays the saved commands of the completed
@@ -10,7 +16,7 @@
 //! exactly, then continues from the saved [`LoopState`].
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use purkinje_arm::SimArm;
 use purkinje_arm::target::{TargetRecording, record_target, replay_mse};
@@ -28,9 +34,87 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{ConditionConfig, ExperimentConfig, ReservoirChoice, ThetaSource};
 
+/// [`RobotSource::describe`] of the simulator.
+pub const SIMULATED_ARM: &str = "simulated arm";
+
+/// The robot an experiment drives.
+#[derive(Clone, Default)]
+pub enum RobotSource {
+    /// The simulated arm of the config's `[sim]` section seeded by `seeds.robot`: a fresh
+    /// simulator per stage and per job, the jobs of a run in parallel.
+    #[default]
+    Simulated,
+    /// One robot for everything (a real Affetto): the stages and the jobs take turns on it,
+    /// one at a time.
+    Shared(Arc<Mutex<Box<dyn Robot + Send>>>),
+}
+
+impl RobotSource {
+    /// Shares `robot` with every stage and job.
+    pub fn shared(robot: Box<dyn Robot + Send>) -> Self {
+        Self::Shared(Arc::new(Mutex::new(robot)))
+    }
+
+    /// What drives the experiment, in words (`"simulated arm"` or the robot's name).
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Simulated => SIMULATED_ARM.into(),
+            Self::Shared(r) => lock_robot(r).name().to_string(),
+        }
+    }
+
+    fn is_simulated(&self) -> bool {
+        matches!(self, Self::Simulated)
+    }
+
+    /// Runs `f` on the robot: a fresh simulator (warmed up first when `warm_up` holds the
+    /// sines), or the shared robot (warmed up the same way).
+    fn with<T>(
+        &self,
+        cfg: &ExperimentConfig,
+        warm_up: Option<&[Joints]>,
+        f: impl FnOnce(&mut dyn Robot) -> Result<T, ExperimentError>,
+    ) -> Result<T, ExperimentError> {
+        match self {
+            Self::Simulated => {
+                let mut arm =
+                    SimArm::new(cfg.sim.clone(), cfg.seeds.robot).map_err(stage("simulator"))?;
+                if let Some(sines) = warm_up {
+                    warm_up_robot(&mut arm, sines)?;
+                }
+                f(&mut arm)
+            }
+            Self::Shared(r) => {
+                let mut robot = lock_robot(r);
+                if let Some(sines) = warm_up {
+                    warm_up_robot(&mut **robot, sines)?;
+                }
+                f(&mut **robot)
+            }
+        }
+    }
+}
+
+fn lock_robot(
+    r: &Mutex<Box<dyn Robot + Send>>,
+) -> std::sync::MutexGuard<'_, Box<dyn Robot + Send>> {
+    r.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+impl std::fmt::Debug for RobotSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Simulated => f.write_str("Simulated"),
+            Self::Shared(_) => f.write_str("Shared(..)"),
+        }
+    }
+}
+
 /// Where and how to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
+    /// The robot (default: the simulated arm).
+    pub robot: RobotSource,
     /// The results directory.
     pub out_dir: PathBuf,
     /// Reservoir cache folder (reBASICS builds are cached by config + seed); `None` = no cache.
@@ -184,6 +268,8 @@ pub struct RunResult {
 pub struct ExperimentOutput {
     /// The config.
     pub config: ExperimentConfig,
+    /// What drove it ([`RobotSource::describe`]).
+    pub robot: String,
     /// Shared stages.
     pub shared: Shared,
     /// Per run results, conditions in config order, runs in order.
@@ -192,13 +278,15 @@ pub struct ExperimentOutput {
     pub features: Vec<(ReservoirChoice, Arc<Matrix>)>,
 }
 
-/// A fresh simulator warmed up by the fixed routine: 5 s at home, the joint sines once, 5 s rest.
-pub fn fresh_robot(cfg: &ExperimentConfig, sines: &[Joints]) -> Result<SimArm, ExperimentError> {
-    let mut robot = SimArm::new(cfg.sim.clone(), cfg.seeds.robot).map_err(stage("simulator"))?;
+/// The fixed warm-up routine every job starts with: 5 s at home, the joint sines once, 5 s rest.
+pub fn warm_up_robot<R: Robot + ?Sized>(
+    robot: &mut R,
+    sines: &[Joints],
+) -> Result<(), ExperimentError> {
     robot.home(150).map_err(stage("warm-up"))?;
-    play(&mut robot, sines, &MovementTiming { settle_ticks: 60, rest_ticks: 150 })
+    play(robot, sines, &MovementTiming { settle_ticks: 60, rest_ticks: 150 })
         .map_err(stage("warm-up"))?;
-    Ok(robot)
+    Ok(())
 }
 
 fn prepare_dir(cfg: &ExperimentConfig, opts: &RunOptions) -> Result<(), ExperimentError> {
@@ -230,6 +318,7 @@ fn prepare_dir(cfg: &ExperimentConfig, opts: &RunOptions) -> Result<(), Experime
 
 fn shared_stage(
     cfg: &ExperimentConfig,
+    source: &RobotSource,
     dir: &Path,
     events: &(dyn Fn(Event) + Sync),
 ) -> Result<Shared, ExperimentError> {
@@ -245,27 +334,28 @@ fn shared_stage(
             serde_json::from_str(&text).map_err(io("parsing target.json"))?;
         return Ok(Shared { ik, target, info });
     }
-    let mut robot = SimArm::new(cfg.sim.clone(), cfg.seeds.robot).map_err(stage("simulator"))?;
-    events(Event::Stage(format!("babbling {} samples", cfg.babble.points)));
-    let mut progress = |done: usize, total: usize| {
-        if done.is_multiple_of(50) || done == total {
-            events(Event::Progress { stage: "babbling", done, total });
-        }
-    };
-    let data =
-        babble(&mut robot, &cfg.babble, derive_seed(cfg.seeds.data, "babble", 0), &mut progress)
-            .map_err(stage("babbling"))?;
-    data.save(&sdir.join("dataset")).map_err(stage("saving the dataset"))?;
-    events(Event::Stage("training the MLP".into()));
-    let (x, y) = data.valid_xy();
-    let (ik, report) =
-        IkModel::train(&cfg.ik, Mapping::Static, &x, &y, derive_seed(cfg.seeds.data, "mlp", 0))
-            .map_err(stage("training the MLP"))?;
-    ik.save(&sdir.join("ik.json")).map_err(stage("saving the MLP"))?;
-    events(Event::Stage("recording the target".into()));
-    let target = record_target(&mut robot, &cfg.target).map_err(stage("recording the target"))?;
-    let noise = replay_mse(&mut robot, &target, cfg.noise_floor_repeats, cfg.target.settle_ticks)
-        .map_err(stage("replaying the sines"))?;
+    let (data, ik, report, target, noise) = source.with(cfg, None, |robot| {
+        events(Event::Stage(format!("babbling {} samples", cfg.babble.points)));
+        let mut progress = |done: usize, total: usize| {
+            if done.is_multiple_of(50) || done == total {
+                events(Event::Progress { stage: "babbling", done, total });
+            }
+        };
+        let seed = derive_seed(cfg.seeds.data, "babble", 0);
+        let data = babble(robot, &cfg.babble, seed, &mut progress).map_err(stage("babbling"))?;
+        data.save(&sdir.join("dataset")).map_err(stage("saving the dataset"))?;
+        events(Event::Stage("training the MLP".into()));
+        let (x, y) = data.valid_xy();
+        let (ik, report) =
+            IkModel::train(&cfg.ik, Mapping::Static, &x, &y, derive_seed(cfg.seeds.data, "mlp", 0))
+                .map_err(stage("training the MLP"))?;
+        ik.save(&sdir.join("ik.json")).map_err(stage("saving the MLP"))?;
+        events(Event::Stage("recording the target".into()));
+        let target = record_target(robot, &cfg.target).map_err(stage("recording the target"))?;
+        let noise = replay_mse(robot, &target, cfg.noise_floor_repeats, cfg.target.settle_ticks)
+            .map_err(stage("replaying the sines"))?;
+        Ok((data, ik, report, target, noise))
+    })?;
     let t = Target::new(target.target_px.clone()).map_err(stage("target"))?;
     t.write_csv(&sdir.join("target.csv")).map_err(io("writing target.csv"))?;
     t.write_npy(&sdir.join("target.npy")).map_err(io("writing target.npy"))?;
@@ -273,13 +363,15 @@ fn shared_stage(
     let mut mlp_only = Vec::new();
     if cfg.mlp_only_repeats > 0 {
         events(Event::Stage(format!("the MLP alone, {} times", cfg.mlp_only_repeats)));
-        let mut robot = fresh_robot(cfg, &target.commands)?;
         let cmds: Vec<Joints> = target.target_px.iter().map(|p| ik.joints(*p)).collect();
-        for _ in 0..cfg.mlp_only_repeats {
-            let rec =
-                play(&mut robot, &cmds, &MovementTiming::default()).map_err(stage("MLP alone"))?;
-            mlp_only.push(mse_px2(&rec.pos_px, &target.target_px));
-        }
+        source.with(cfg, Some(&target.commands), |robot| {
+            for _ in 0..cfg.mlp_only_repeats {
+                let rec =
+                    play(robot, &cmds, &MovementTiming::default()).map_err(stage("MLP alone"))?;
+                mlp_only.push(mse_px2(&rec.pos_px, &target.target_px));
+            }
+            Ok(())
+        })?;
     }
     let info = SharedInfo {
         samples: data.len(),
@@ -459,19 +551,25 @@ pub fn run_dir(out: &Path, condition: &str, run: usize) -> PathBuf {
     out.join("runs").join(condition).join(format!("run-{run}"))
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What every job of an experiment shares.
+struct JobContext<'a> {
+    cfg: &'a ExperimentConfig,
+    shared: &'a Shared,
+    target: &'a Target,
+    source: &'a RobotSource,
+    out_dir: &'a Path,
+    stop_after: Option<usize>,
+    events: &'a (dyn Fn(Event) + Sync),
+}
+
 fn run_job(
-    cfg: &ExperimentConfig,
+    cx: &JobContext<'_>,
     cond: &ConditionConfig,
     run: usize,
-    shared: &Shared,
-    target: &Target,
     features: Option<&Features>,
-    out_dir: &Path,
-    stop_after: Option<usize>,
-    events: &(dyn Fn(Event) + Sync),
 ) -> Result<RunResult, ExperimentError> {
-    let dir = run_dir(out_dir, &cond.name, run);
+    let JobContext { cfg, shared, target, source, .. } = *cx;
+    let dir = run_dir(cx.out_dir, &cond.name, run);
     let result_path = dir.join("result.json");
     if result_path.exists() {
         let text = std::fs::read_to_string(&result_path).map_err(io("reading result.json"))?;
@@ -479,24 +577,6 @@ fn run_job(
     }
     let lerr = |source| ExperimentError::Loop { condition: cond.name.clone(), run, source };
     let state_path = dir.join("state.json");
-    let mut robot = fresh_robot(cfg, &shared.target.commands)?;
-    let mut lp = if state_path.exists() {
-        let text = std::fs::read_to_string(&state_path).map_err(io("reading state.json"))?;
-        let state: LoopState = serde_json::from_str(&text).map_err(io("parsing state.json"))?;
-        // replay the completed steps on the fresh robot
-        for k in 0..state.step {
-            let p = dir.join(format!("step-{k:03}")).join("commands.npy");
-            let m = Matrix::read_npy(&p).map_err(io(format!("reading {}", p.display())))?;
-            let cmds: Vec<Joints> = (0..m.rows)
-                .map(|r| Joints([m.get(r, 0), m.get(r, 1), m.get(r, 2), m.get(r, 3)]))
-                .collect();
-            play(&mut robot, &cmds, &cond.loop_config.timing)
-                .map_err(stage("replaying a saved step"))?;
-        }
-        CerebellarLoop::from_state(cond.loop_config.clone(), target.clone(), state).map_err(lerr)?
-    } else {
-        CerebellarLoop::new(cond.loop_config.clone(), target.clone()).map_err(lerr)?
-    };
     let ik = &shared.ik;
     let theta_for = |lp: &CerebellarLoop, source: ThetaSource| -> Vec<Joints> {
         let s = lp.state();
@@ -506,37 +586,60 @@ fn run_job(
         };
         if v.is_empty() { target.pos_px.iter().map(|p| ik.joints(*p)).collect() } else { v.clone() }
     };
-    match features {
-        Some(Features::Static(m)) => lp.set_features(m).map_err(lerr)?,
-        Some(Features::Theta { ensemble, scaling, .. }) => {
-            let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
-            lp.set_features(&f).map_err(lerr)?;
+    let lp = source.with(cfg, Some(&shared.target.commands), |robot| {
+        let mut lp = if state_path.exists() {
+            let text = std::fs::read_to_string(&state_path).map_err(io("reading state.json"))?;
+            let state: LoopState = serde_json::from_str(&text).map_err(io("parsing state.json"))?;
+            if source.is_simulated() {
+                // replaying the completed steps restores the simulator's state exactly
+                for k in 0..state.step {
+                    let p = dir.join(format!("step-{k:03}")).join("commands.npy");
+                    let m = Matrix::read_npy(&p).map_err(io(format!("reading {}", p.display())))?;
+                    let cmds: Vec<Joints> = (0..m.rows)
+                        .map(|r| Joints([m.get(r, 0), m.get(r, 1), m.get(r, 2), m.get(r, 3)]))
+                        .collect();
+                    play(robot, &cmds, &cond.loop_config.timing)
+                        .map_err(stage("replaying a saved step"))?;
+                }
+            }
+            CerebellarLoop::from_state(cond.loop_config.clone(), target.clone(), state)
+                .map_err(lerr)?
+        } else {
+            CerebellarLoop::new(cond.loop_config.clone(), target.clone()).map_err(lerr)?
+        };
+        match features {
+            Some(Features::Static(m)) => lp.set_features(m).map_err(lerr)?,
+            Some(Features::Theta { ensemble, scaling, .. }) => {
+                let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
+                lp.set_features(&f).map_err(lerr)?;
+            }
+            None => {}
         }
-        None => {}
-    }
-    while !lp.is_done() {
-        if stop_after.is_some_and(|n| lp.state().step >= n) {
-            return Err(ExperimentError::Interrupted(lp.state().step));
+        while !lp.is_done() {
+            if cx.stop_after.is_some_and(|n| lp.state().step >= n) {
+                return Err(ExperimentError::Interrupted(lp.state().step));
+            }
+            let out = lp.step(robot, |p| ik.joints(p)).map_err(lerr)?;
+            save_step(&dir, &out)?;
+            write_log(&dir, lp.state())?;
+            write_json(&state_path, lp.state()).map_err(io("writing state.json"))?;
+            (cx.events)(Event::Step {
+                condition: cond.name.clone(),
+                run,
+                step: out.log.step,
+                mse_px2: out.log.mse_px2,
+                best_mse_px2: out.log.best_mse_px2,
+                done: out.stopped.is_some(),
+            });
+            if !lp.is_done()
+                && let Some(Features::Theta { ensemble, scaling, .. }) = features
+            {
+                let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
+                lp.set_features(&f).map_err(lerr)?;
+            }
         }
-        let out = lp.step(&mut robot, |p| ik.joints(p)).map_err(lerr)?;
-        save_step(&dir, &out)?;
-        write_log(&dir, lp.state())?;
-        write_json(&state_path, lp.state()).map_err(io("writing state.json"))?;
-        events(Event::Step {
-            condition: cond.name.clone(),
-            run,
-            step: out.log.step,
-            mse_px2: out.log.mse_px2,
-            best_mse_px2: out.log.best_mse_px2,
-            done: out.stopped.is_some(),
-        });
-        if !lp.is_done()
-            && let Some(Features::Theta { ensemble, scaling, .. }) = features
-        {
-            let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
-            lp.set_features(&f).map_err(lerr)?;
-        }
-    }
+        Ok(lp)
+    })?;
     let s = lp.state();
     let best = s.best.as_ref();
     let result = RunResult {
@@ -577,7 +680,7 @@ fn run_inner(
     cfg.validate().map_err(stage("config"))?;
     prepare_dir(cfg, opts)?;
     let dir = &opts.out_dir;
-    let shared = shared_stage(cfg, dir, events)?;
+    let shared = shared_stage(cfg, &opts.robot, dir, events)?;
     let target = Target::new(shared.target.target_px.clone()).map_err(stage("target"))?;
     let mut runs = Vec::new();
     let mut kept = Vec::new();
@@ -591,19 +694,30 @@ fn run_inner(
             }
         }
         events(Event::Stage(format!("training run {} of {}", run + 1, cfg.runs)));
-        let results: Vec<Result<RunResult, ExperimentError>> = cfg
-            .conditions
-            .par_iter()
-            .map(|c| {
-                let f = feats.iter().find(|(k, _)| *k == c.reservoir).map(|(_, f)| f);
-                run_job(cfg, c, run, &shared, &target, f, dir, opts.stop_after_steps, events)
-            })
-            .collect();
+        let cx = JobContext {
+            cfg,
+            shared: &shared,
+            target: &target,
+            source: &opts.robot,
+            out_dir: dir,
+            stop_after: opts.stop_after_steps,
+            events,
+        };
+        let job = |c: &ConditionConfig| {
+            let f = feats.iter().find(|(k, _)| *k == c.reservoir).map(|(_, f)| f);
+            run_job(&cx, c, run, f)
+        };
+        let results: Vec<Result<RunResult, ExperimentError>> = if opts.robot.is_simulated() {
+            cfg.conditions.par_iter().map(job).collect()
+        } else {
+            cfg.conditions.iter().map(job).collect()
+        };
         for r in results {
             runs.push(r?);
         }
     }
     // order: conditions in config order, then runs
     runs.sort_by_key(|r| (cfg.conditions.iter().position(|c| c.name == r.condition), r.run));
-    Ok(ExperimentOutput { config: cfg.clone(), shared, runs, features: kept })
+    let robot = opts.robot.describe();
+    Ok(ExperimentOutput { config: cfg.clone(), robot, shared, runs, features: kept })
 }

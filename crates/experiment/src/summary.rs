@@ -84,6 +84,8 @@ pub struct Correlation {
 pub struct Summary {
     /// Experiment name.
     pub name: String,
+    /// The robot that ran it (`"simulated arm"`, or a real robot's name).
+    pub robot: String,
     /// The better condition (lowest mean best MSE).
     pub best_condition: String,
     /// Its MLP-only MSE (step 0), px².
@@ -200,6 +202,7 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
     }
     Summary {
         name: cfg.name.clone(),
+        robot: out.robot.clone(),
         best_condition: bc.name.clone(),
         mlp_only_mse_px2: bc.mlp_only_mse_px2,
         best_mse_px2: bc.best_mse_px2,

@@ -9,9 +9,10 @@ use std::time::Instant;
 use anyhow::Context as _;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use purkinje_experiment::config::ExperimentConfig;
-use purkinje_experiment::runner::{Event, RunOptions, run_experiment};
+use purkinje_experiment::runner::{Event, RobotSource, RunOptions, run_experiment};
 use purkinje_experiment::summary::{Summary, summarize};
 
+use crate::cmd::robot_args::{RobotArgs, RobotKind};
 use crate::output::Output;
 
 /// Arguments of `purkinje experiment`.
@@ -55,6 +56,12 @@ pub struct Common {
     /// Testing aid: stop every condition after N training steps as if killed.
     #[arg(long, hide = true, value_name = "N")]
     pub stop_after_steps: Option<usize>,
+    /// The robot. `sim` (default): the config's `[sim]` section, or the `SimArmParams` TOML
+    /// of `--robot-config`, seeded by the config's `seeds.robot` or `--robot-seed`.
+    /// `affetto`: Affetto over UDP (`--robot-config` = its robot config); the stages and
+    /// conditions then take turns on the one robot, in real time.
+    #[command(flatten)]
+    pub robot: RobotArgs,
 }
 
 impl Common {
@@ -76,6 +83,36 @@ impl Common {
     }
 }
 
+/// The experiment's robot: the simulator (its parameters and seed from `--robot-config` and
+/// `--robot-seed` go into the config, so the saved config says what ran) or Affetto.
+fn robot_source(
+    cfg: &ExperimentConfig,
+    args: &RobotArgs,
+    out: &Output,
+) -> anyhow::Result<(ExperimentConfig, RobotSource)> {
+    let mut cfg = cfg.clone();
+    match args.robot {
+        RobotKind::Sim => {
+            if let Some(path) = &args.robot_config {
+                cfg.sim = purkinje_affetto::config::sim_params_from_toml_file(path)?;
+            }
+            if let Some(seed) = args.robot_seed {
+                cfg.seeds.robot = seed;
+            }
+            Ok((cfg, RobotSource::Simulated))
+        }
+        RobotKind::Affetto => {
+            let address = args.affetto_config()?.robot;
+            let robot = args.open_affetto()?;
+            out.info(format!(
+                "driving Affetto at {address} in real time: the stages and conditions run one \
+                 after another"
+            ));
+            Ok((cfg, RobotSource::shared(Box::new(robot))))
+        }
+    }
+}
+
 /// Runs an experiment with progress bars and returns its summary (summary.json written).
 pub fn execute(
     cfg: &ExperimentConfig,
@@ -87,7 +124,10 @@ pub fn execute(
         anyhow::ensure!(n >= 1, "--threads must be at least 1, got {n}");
     }
     let start = Instant::now();
+    let (cfg, robot) = robot_source(cfg, &common.robot, out)?;
+    let cfg = &cfg;
     let opts = RunOptions {
+        robot,
         out_dir: out_dir.clone(),
         cache_dir: common.cache_dir(),
         resume: common.resume,
