@@ -101,6 +101,29 @@ fn run_writes_summary_and_refuses_an_existing_dir_and_is_thread_count_independen
     }
     assert!(v["best_mse_px2"].as_f64().unwrap() <= v["mlp_only_mse_px2"].as_f64().unwrap());
     assert!(a.join("report.md").exists() && a.join("report.html").exists());
+    let report = std::fs::read_to_string(a.join("report.md")).unwrap();
+    assert!(!report.contains("could not be drawn"), "{report}");
+    assert!(report.contains("| the angle path alone improves fast, then degrades |"), "{report}");
+    for plot in [
+        "mse-per-step",
+        "best-rmse",
+        "trajectory-mlp-alone",
+        "trajectory-thesis",
+        "trajectory-recommended",
+        "loops-best",
+        "loop-mean-mlp-alone",
+        "loop-mean-best",
+        "commanded-angles",
+        "mafd",
+        "reservoir-rebasics",
+        "spectrum-rebasics",
+    ] {
+        for ext in ["png", "svg"] {
+            let f = a.join("plots").join(format!("{plot}.{ext}"));
+            assert!(f.metadata().is_ok_and(|m| m.len() > 1000), "{} missing or empty", f.display());
+        }
+        assert!(report.contains(&format!("plots/{plot}.png")), "report lacks {plot}");
+    }
     assert!(a.join("config.toml").exists());
 
     // an existing directory is refused without --resume / --force
@@ -215,12 +238,20 @@ fn robot_seed_and_sim_params_go_into_the_saved_config() {
 fn loopback_run_on_an_absent_or_lost_affetto_stops_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let free = || std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-    let (host, robot) = (free(), free());
+    let (host, robot, camera) = (free(), free(), free());
     let cfg = dir.path().join("robot.toml");
-    std::fs::write(&cfg, format!("listen = \"{host}\"\nrobot = \"{robot}\"\nwatchdog_ms = 200\n"))
-        .unwrap();
+    let base = format!("listen = \"{host}\"\nrobot = \"{robot}\"\nwatchdog_ms = 200\n");
     let affetto = ["--robot", "affetto", "--robot-config", cfg.to_str().unwrap()];
 
+    // no camera in the robot config: refused, naming the fix
+    std::fs::write(&cfg, &base).unwrap();
+    let o = run_small(dir.path(), &dir.path().join("blind"), &affetto);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("[camera] kind is \"none\""), "{err}");
+
+    std::fs::write(&cfg, format!("{base}[camera]\nkind = \"udp\"\nlisten = \"{camera}\"\n"))
+        .unwrap();
     // nobody there: refused before anything is written
     let out = dir.path().join("absent");
     let o = run_small(dir.path(), &out, &affetto);
@@ -237,6 +268,7 @@ fn loopback_run_on_an_absent_or_lost_affetto_stops_cleanly() {
     let mut server = bin()
         .args(["--quiet", "affetto", "serve", "--seconds", "2"])
         .args(["--listen", &robot.to_string(), "--sensory-to", &host.to_string()])
+        .args(["--camera-to", &camera.to_string()])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();

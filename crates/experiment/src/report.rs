@@ -4,9 +4,15 @@
 
 use std::path::Path;
 
+use purkinje_analysis::{metrics, spectrum};
 use purkinje_control::cerebellum::{Learner, LoopConfig, Paths};
+use purkinje_core::units::TICK_HZ;
+use purkinje_core::{Joints, Matrix, N_JOINTS, Pixel};
 use purkinje_report::doc::{fmt_mean_std, fmt_num, fmt_p};
-use purkinje_report::{ConditionCurves, Report, ReportError, Table, Thesis, VsTable, figures};
+use purkinje_report::{
+    ConditionCurves, Figure, FindingsInput, Report, ReportError, Table, Thesis, VsTable,
+    check_findings, figures,
+};
 
 use crate::config::{ConditionConfig, ReservoirChoice};
 use crate::runner::ExperimentOutput;
@@ -38,11 +44,6 @@ fn find<'a>(
 
 fn v(text: &str) -> Thesis {
     Thesis::Value(text.into())
-}
-
-/// Steps until a condition's mean MSE first reaches `level` (None if never).
-fn steps_to(c: &ConditionSummary, level: f64) -> Option<usize> {
-    c.mse_per_step.iter().position(|m| m.mean <= level)
 }
 
 /// Builds the report (without writing it).
@@ -183,7 +184,7 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
             )
         })
     };
-    let mut vs = VsTable::new("Thesis (real Affetto) vs this run (simulated arm)")
+    let mut vs = VsTable::new(format!("Thesis (real Affetto) vs this run ({})", where_run(out)))
         .row(
             "noise floor: joint sines replayed against the target",
             v("MSE 70–120 px² (§4.6)"),
@@ -253,61 +254,29 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
     }
     r.section("Thesis vs this run").table(vs.to_table());
 
-    // findings
+    // findings: the report crate's fixed rules on the MSE curves of the thesis's conditions
+    let curves_of = |c: Option<&ConditionSummary>| c.map(|c| curves_for(out, &c.name));
+    let input_findings = FindingsInput {
+        rebasics_input: curves_of(input),
+        rebasics_angle: curves_of(angle),
+        rebasics_both: curves_of(both),
+        esn_both: curves_of(esn),
+        esn_theta_both: curves_of(esn_theta),
+    };
+    let mut t = Table::new(
+        "The thesis's findings (§5.1) checked on this run's MSE curves",
+        ["finding", "thesis", "rule", "this run", "verdict"],
+    );
+    for f in check_findings(&input_findings) {
+        t.push_row([
+            f.claim.to_string(),
+            f.thesis.to_string(),
+            f.rule.to_string(),
+            f.measured,
+            f.verdict.text().to_string(),
+        ]);
+    }
     let mut findings = Vec::new();
-    match (both, esn) {
-        (Some(b), Some(e)) => findings.push(format!(
-            "reBASICS beats the ESN ensemble (both paths): {} — reBASICS {} px² vs ESN(y_d) {} px².",
-            if b.best_mse_px2 < e.best_mse_px2 { "holds" } else { "does not hold" },
-            fmt_num(b.best_mse_px2, 0),
-            fmt_num(e.best_mse_px2, 0)
-        )),
-        _ => findings.push("reBASICS vs the ESN ensemble: not measured in this experiment (run `purkinje experiment thesis`).".into()),
-    }
-    match esn_theta {
-        Some(c) => {
-            let m0 = c.mse_per_step.first().map_or(f64::NAN, |m| m.mean);
-            let m1 = c.mse_per_step.get(1).map_or(f64::NAN, |m| m.mean);
-            findings.push(format!(
-                "ESN([y_d; θ]) collapses: {} — step 0 {} px², step 1 {} px² (×{}), best step {}.",
-                if m1 > m0 && c.best_step < 1.5 { "holds" } else { "does not hold" },
-                fmt_num(m0, 0),
-                fmt_num(m1, 0),
-                fmt_num(m1 / m0, 2),
-                fmt_num(c.best_step, 1)
-            ));
-        }
-        None => findings.push("ESN([y_d; θ]) collapse: not measured in this experiment.".into()),
-    }
-    match angle {
-        Some(c) => {
-            let last = c.mse_per_step.last().map_or(f64::NAN, |m| m.mean);
-            findings.push(format!(
-                "The angle path alone improves fast and then degrades: {} — best at step {} ({} px²), last step {} px².",
-                if c.best_step <= 2.5 && last > c.best_mse_px2 { "holds" } else { "does not hold" },
-                fmt_num(c.best_step, 1),
-                fmt_num(c.best_mse_px2, 0),
-                fmt_num(last, 0)
-            ));
-        }
-        None => findings.push("The angle path alone: not measured in this experiment.".into()),
-    }
-    match (both, input) {
-        (Some(b), Some(i)) => {
-            let ti = i.best_step;
-            let tb = steps_to(b, i.best_mse_px2);
-            findings.push(format!(
-                "Both paths reach the input path's level in fewer steps and end slightly lower: {} — both {} px² (reaches the input path's best {} px² at step {}), input path {} px² at step {}.",
-                if b.best_mse_px2 < i.best_mse_px2 && tb.is_some_and(|t| (t as f64) < ti) { "holds" } else { "does not hold" },
-                fmt_num(b.best_mse_px2, 0),
-                fmt_num(i.best_mse_px2, 0),
-                tb.map_or("never".to_string(), |t| t.to_string()),
-                fmt_num(i.best_mse_px2, 0),
-                fmt_num(ti, 1)
-            ));
-        }
-        _ => findings.push("Both paths vs the input path: not measured in this experiment.".into()),
-    }
     let rec = s.conditions.iter().find(|c| c.name == "recommended");
     let th = s.conditions.iter().find(|c| c.name == "thesis");
     if let (Some(rc), Some(tc)) = (rec, th) {
@@ -319,40 +288,106 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
             fmt_num(tc.mlp_only_mse_px2, 0)
         ));
     }
-    r.section("The thesis's findings on the simulated arm").list(findings);
+    let sec = r.section(format!("The thesis's findings on the {}", where_run(out)));
+    sec.table(t);
+    if !findings.is_empty() {
+        sec.list(findings);
+    }
     r
+}
+
+/// "simulated arm" or the robot's name.
+fn where_run(out: &ExperimentOutput) -> String {
+    if out.robot == crate::runner::SIMULATED_ARM {
+        "simulated arm".into()
+    } else {
+        out.robot.clone()
+    }
+}
+
+/// The MSE curves of one condition, one per run.
+fn curves_for(out: &ExperimentOutput, name: &str) -> ConditionCurves {
+    ConditionCurves {
+        name: name.to_string(),
+        mse_per_step: out
+            .runs
+            .iter()
+            .filter(|r| r.condition == name)
+            .map(|r| r.mse_px2.clone())
+            .collect(),
+    }
+}
+
+/// One saved movement of a run (`runs/<condition>/run-<r>/step-<k>/*.npy`).
+struct SavedStep {
+    pos_px: Vec<Pixel>,
+    commands: Vec<Joints>,
+    desired: Vec<Joints>,
+}
+
+fn load_step(dir: &Path, condition: &str, run: usize, step: usize) -> Result<SavedStep, String> {
+    let d = crate::runner::run_dir(dir, condition, run).join(format!("step-{step:03}"));
+    let read = |name: &str, cols: usize| -> Result<Matrix, String> {
+        let p = d.join(name);
+        let m = Matrix::read_npy(&p).map_err(|e| e.to_string())?;
+        if m.cols == cols {
+            Ok(m)
+        } else {
+            Err(format!("{} has {} columns, expected {cols}", p.display(), m.cols))
+        }
+    };
+    let joints = |m: Matrix| -> Vec<Joints> {
+        m.data.chunks_exact(4).map(|r| Joints([r[0], r[1], r[2], r[3]])).collect()
+    };
+    let pos = read("pos_px.npy", 2)?;
+    Ok(SavedStep {
+        pos_px: pos.data.chunks_exact(2).map(|r| Pixel::new(r[0], r[1])).collect(),
+        commands: joints(read("commands.npy", 4)?),
+        desired: joints(read("desired_joints.npy", 4)?),
+    })
 }
 
 /// Draws the figures that the run's data supports into `dir/plots/` and adds them to `r`:
 /// MSE per training step (Fig. 5.5a, with the MLP alone repeated), best RMSE per condition
-/// (Fig. 5.5b), and the reservoir outputs of each ensemble (Fig. 5.11/5.12). A figure that
-/// cannot be drawn (e.g. no finite value) is replaced by a sentence saying why.
+/// (Fig. 5.5b), movements against the target with error lines (Fig. 3.3/3.4: the MLP alone
+/// and every condition's best step of run 0), the loops of the best condition's best step
+/// (Fig. 5.6), per-loop mean ± std (Fig. 4.10/5.7), the commanded angles with and without the
+/// angle-path correction (Fig. 5.20), MAFD per joint (Fig. 5.18), the reservoir outputs
+/// (Fig. 5.11/5.12) and their FFT magnitude/phase bands (Fig. 5.14/5.15). A figure that cannot
+/// be drawn (e.g. a missing step file) is replaced by a sentence saying why.
 pub fn add_figures(r: &mut Report, out: &ExperimentOutput, dir: &Path) {
-    let curves: Vec<ConditionCurves> = out
-        .config
-        .conditions
-        .iter()
-        .map(|c| ConditionCurves {
-            name: c.name.clone(),
-            mse_per_step: out
-                .runs
-                .iter()
-                .filter(|r| r.condition == c.name)
-                .map(|r| r.mse_px2.clone())
-                .collect(),
-        })
-        .collect();
+    let curves: Vec<ConditionCurves> =
+        out.config.conditions.iter().map(|c| curves_for(out, &c.name)).collect();
     let repeats = &out.shared.info.mlp_only_repeats_mse_px2;
-    let mut figures = vec![
-        ("MSE per training step", figures::mse_per_step(dir, &curves, Some(repeats))),
-        ("best RMSE", figures::best_rmse(dir, &curves)),
+    let mut figures: Vec<(String, Result<Figure, String>)> = vec![
+        (
+            "MSE per training step".into(),
+            figures::mse_per_step(dir, &curves, Some(repeats)).map_err(|e| e.to_string()),
+        ),
+        ("best RMSE".into(), figures::best_rmse(dir, &curves).map_err(|e| e.to_string())),
     ];
+    figures.extend(movement_figures(out, dir));
     for (kind, features) in &out.features {
-        let title = format!("{} outputs (first 80 modules)", kind.label());
-        let file = format!("reservoir-{}", kind.label());
+        let label = kind.label();
+        let title = format!("{label} outputs (first 80 modules)");
+        let file = format!("reservoir-{label}");
         figures.push((
-            "reservoir outputs",
-            figures::reservoir_outputs(dir, &file, &title, features, 80),
+            format!("{label} outputs"),
+            figures::reservoir_outputs(dir, &file, &title, features, 80).map_err(|e| e.to_string()),
+        ));
+        let spectra = spectrum::ensemble_spectra(features, TICK_HZ);
+        let bands = spectrum::summarize(&spectra, &spectrum::thesis_band_edges());
+        figures.push((
+            format!("{label} spectrum"),
+            figures::spectrum_bands(
+                dir,
+                &format!("spectrum-{label}"),
+                &format!("{label}: FFT magnitude per band, split by phase (thesis Fig. 5.14/5.15)"),
+                &bands.band_edges_hz,
+                &bands.cumulative_magnitude,
+                &bands.phase_share,
+            )
+            .map_err(|e| e.to_string()),
         ));
     }
     let sec = r.section("Figures");
@@ -366,6 +401,145 @@ pub fn add_figures(r: &mut Report, out: &ExperimentOutput, dir: &Path) {
             }
         }
     }
+}
+
+/// The figures drawn from the saved movements of run 0.
+fn movement_figures(out: &ExperimentOutput, dir: &Path) -> Vec<(String, Result<Figure, String>)> {
+    let mut figs: Vec<(String, Result<Figure, String>)> = Vec::new();
+    let target = &out.shared.target.target_px;
+    let loops = out.config.target.loops_extended.max(1);
+    let loop_len = target.len() / loops;
+    let target_loop = &target[..loop_len.min(target.len())];
+    let run0: Vec<&crate::runner::RunResult> = out
+        .config
+        .conditions
+        .iter()
+        .filter_map(|c| out.runs.iter().find(|r| r.condition == c.name && r.run == 0))
+        .collect();
+    let Some(first) = run0.first() else { return figs };
+    let mlp = load_step(dir, &first.condition, 0, 0);
+    let best_cond = run0
+        .iter()
+        .copied()
+        .filter(|r| r.best_mse_px2.is_finite())
+        .min_by(|a, b| a.best_mse_px2.total_cmp(&b.best_mse_px2));
+
+    // Fig. 3.3/3.4: the MLP alone and each condition's best movement against the target
+    figs.push((
+        "MLP-alone trajectory".into(),
+        mlp.as_ref().map_err(Clone::clone).and_then(|m| {
+            figures::trajectory_vs_target(
+                dir,
+                "trajectory-mlp-alone",
+                "The MLP alone (training step 0, run 0)",
+                target,
+                &m.pos_px,
+            )
+            .map_err(|e| e.to_string())
+        }),
+    ));
+    for rr in &run0 {
+        let title = format!("{}: best training step {} (run 0)", rr.condition, rr.best_step);
+        figs.push((
+            format!("{} trajectory", rr.condition),
+            load_step(dir, &rr.condition, 0, rr.best_step).and_then(|m| {
+                let file = format!("trajectory-{}", figures::slug(&rr.condition));
+                figures::trajectory_vs_target(dir, &file, &title, target, &m.pos_px)
+                    .map_err(|e| e.to_string())
+            }),
+        ));
+    }
+    // Fig. 5.6, 4.10, 5.7: the loops of the best movement, and per-loop mean ± std
+    if let Some(b) = best_cond {
+        let best = load_step(dir, &b.condition, 0, b.best_step);
+        let what = format!("{} at its best step {}", b.condition, b.best_step);
+        figs.push((
+            "loops of the best step".into(),
+            best.as_ref().map_err(Clone::clone).and_then(|m| {
+                figures::loops(dir, "loops-best", &what, target_loop, &m.pos_px, loop_len)
+                    .map_err(|e| e.to_string())
+            }),
+        ));
+        for (file, title, step) in [
+            ("loop-mean-mlp-alone", "The MLP alone".to_string(), &mlp),
+            ("loop-mean-best", what.clone(), &best),
+        ] {
+            figs.push((
+                format!("per-loop mean of {title}"),
+                step.as_ref().map_err(Clone::clone).and_then(|m| {
+                    figures::loop_mean_std(
+                        dir,
+                        file,
+                        &title,
+                        target_loop,
+                        &m.pos_px,
+                        loop_len,
+                        true,
+                    )
+                    .map_err(|e| e.to_string())
+                }),
+            ));
+        }
+    }
+    // Fig. 5.20 and 5.18: commanded angles and their MAFD, with and without c_θ
+    let with_angle: Vec<&&crate::runner::RunResult> = run0
+        .iter()
+        .filter(|r| {
+            out.config
+                .conditions
+                .iter()
+                .any(|c| c.name == r.condition && c.loop_config.paths != Paths::Input)
+        })
+        .collect();
+    if let (Ok(m), Some(a)) = (&mlp, with_angle.first()) {
+        let series = load_step(dir, &a.condition, 0, a.best_step).map(|s| {
+            vec![
+                ("MLP alone".to_string(), m.commands.clone()),
+                (format!("{} θ_d (without c_θ)", a.condition), s.desired),
+                (format!("{} θ̂ sent (with c_θ)", a.condition), s.commands),
+            ]
+        });
+        let title =
+            format!("Commanded angles: the MLP alone vs {} at step {}", a.condition, a.best_step);
+        figs.push((
+            "commanded angles".into(),
+            series.and_then(|series| {
+                figures::commanded_angles(dir, "commanded-angles", &title, &series)
+                    .map_err(|e| e.to_string())
+            }),
+        ));
+    }
+    let mut mafd: Vec<(String, Vec<[f64; N_JOINTS]>)> = Vec::new();
+    if let Ok(m) = &mlp {
+        mafd.push(("MLP alone".into(), vec![metrics::mafd_per_joint(&m.commands)]));
+    }
+    for c in &out.config.conditions {
+        let steps: Vec<SavedStep> = out
+            .runs
+            .iter()
+            .filter(|r| r.condition == c.name)
+            .filter_map(|r| load_step(dir, &r.condition, r.run, r.best_step).ok())
+            .collect();
+        if steps.is_empty() {
+            continue;
+        }
+        if c.loop_config.paths != Paths::Input {
+            let without = steps.iter().map(|s| metrics::mafd_per_joint(&s.desired)).collect();
+            mafd.push((format!("{} without c_θ", c.name), without));
+        }
+        mafd.push((
+            c.name.clone(),
+            steps.iter().map(|s| metrics::mafd_per_joint(&s.commands)).collect(),
+        ));
+    }
+    if mafd.len() > 1 {
+        figs.push((
+            "MAFD".into(),
+            figures::mafd_per_joint(dir, "mafd", "Commanded angles at the best step", &mafd)
+                .map_err(|e| e.to_string()),
+        ));
+    }
+    figs
 }
 
 /// Builds and writes `report.md` and `report.html` (with their figures) into `dir`.

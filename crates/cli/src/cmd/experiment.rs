@@ -103,7 +103,7 @@ fn robot_source(
         }
         RobotKind::Affetto => {
             let address = args.affetto_config()?.robot;
-            let robot = args.open_affetto()?;
+            let robot = args.open_affetto_tracked()?;
             out.info(format!(
                 "driving Affetto at {address} in real time: the stages and conditions run one \
                  after another"

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, OnceLock};
 
 use anyhow::Context as _;
-use purkinje_affetto::{AbortHandle, AffettoConfig, AffettoRobot};
+use purkinje_affetto::{AbortHandle, AffettoConfig, AffettoRobot, CameraKind};
 use purkinje_arm::{SimArm, SimArmParams};
 use purkinje_core::Robot;
 
@@ -62,8 +62,22 @@ impl RobotArgs {
                 let arm = SimArm::new(params, seed).context("invalid simulator parameters")?;
                 Ok(Box::new(arm))
             }
-            RobotKind::Affetto => Ok(Box::new(self.open_affetto()?)),
+            RobotKind::Affetto => Ok(Box::new(self.open_affetto_tracked()?)),
         }
+    }
+
+    /// Connects to Affetto for a command that needs the end-effector pixel (babbling, IK
+    /// evaluation, the cerebellar loop): a robot config without a camera is refused before
+    /// anything moves.
+    pub fn open_affetto_tracked(&self) -> anyhow::Result<AffettoRobot> {
+        let config = self.affetto_config()?;
+        anyhow::ensure!(
+            config.camera.kind != CameraKind::None,
+            "this command needs the end-effector pixel, but the robot config's [camera] kind is \
+             \"none\": set kind = \"udp\" with listen = ADDR (a tracker sending `x y r` lines, \
+             e.g. `purkinje affetto serve --camera-to ADDR`) or kind = \"csv\" with path = FILE"
+        );
+        connect(&config)
     }
 
     /// The Affetto config: `--robot-config` or the default.
@@ -76,12 +90,15 @@ impl RobotArgs {
 
     /// Connects to Affetto (validating the config first) and routes Ctrl-C to it.
     pub fn open_affetto(&self) -> anyhow::Result<AffettoRobot> {
-        let config = self.affetto_config()?;
-        let robot = AffettoRobot::connect(&config)
-            .with_context(|| format!("cannot connect to Affetto at {}", config.robot))?;
-        abort_on_ctrl_c(robot.abort_handle());
-        Ok(robot)
+        connect(&self.affetto_config()?)
     }
+}
+
+fn connect(config: &AffettoConfig) -> anyhow::Result<AffettoRobot> {
+    let robot = AffettoRobot::connect(config)
+        .with_context(|| format!("cannot connect to Affetto at {}", config.robot))?;
+    abort_on_ctrl_c(robot.abort_handle());
+    Ok(robot)
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
