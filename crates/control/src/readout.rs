@@ -17,6 +17,7 @@
 //! carried over); ridge solves `(G + μH + λI) w = b_k` by Cholesky.
 
 use purkinje_core::Matrix;
+use purkinje_ik::Adam;
 use serde::{Deserialize, Serialize};
 
 /// Outputs of the readout: x, y in px, then J1..J4 in %.
@@ -122,21 +123,32 @@ impl Default for AdamParams {
     }
 }
 
-/// Adam's state for a 6 × M weight matrix; carried over between training steps.
+impl AdamParams {
+    /// The same hyper-parameters as the optimizer's own type.
+    pub fn to_optimizer(self) -> purkinje_ik::AdamParams {
+        let Self { learning_rate, beta1, beta2, epsilon } = self;
+        purkinje_ik::AdamParams { learning_rate, beta1, beta2, epsilon }
+    }
+}
+
+/// Adam's state for a 6 × M weight matrix, one optimizer per output row (so the rows of a
+/// paused path do not advance their step count); carried over between training steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AdamState {
-    /// First moments (6 × M row-major).
-    pub m: Vec<f64>,
-    /// Second moments (6 × M row-major).
-    pub v: Vec<f64>,
-    /// Adam steps taken per output row (rows of a paused path do not advance).
-    pub t: [u64; N_OUT],
+    /// Row k's optimizer over its M weights.
+    pub rows: Vec<Adam>,
 }
 
 impl AdamState {
     /// Zero state for M features.
     pub fn new(m: usize) -> Self {
-        Self { m: vec![0.0; N_OUT * m], v: vec![0.0; N_OUT * m], t: [0; N_OUT] }
+        let params = AdamParams::default().to_optimizer();
+        Self { rows: (0..N_OUT).map(|_| Adam::new(params, m)).collect() }
+    }
+
+    /// Adam steps taken per output row.
+    pub fn steps(&self) -> Vec<u64> {
+        self.rows.iter().map(Adam::steps).collect()
     }
 }
 
@@ -256,22 +268,15 @@ pub fn adam_epochs(
     for p in rows {
         let k = p.k;
         let wk = &mut w[k * m..(k + 1) * m];
-        let mk = &mut state.m[k * m..(k + 1) * m];
-        let vk = &mut state.v[k * m..(k + 1) * m];
+        let adam = &mut state.rows[k];
+        adam.params = params.to_optimizer();
         for _ in 0..epochs {
+            // ∂/∂w (wᵀG w − 2 bᵀw + μ wᵀH w) = 2 (G w + μ H w − b)
             gram.apply(wk, p.mu, &mut grad);
-            state.t[k] += 1;
-            let t = state.t[k] as i32;
-            let c1 = 1.0 - params.beta1.powi(t);
-            let c2 = 1.0 - params.beta2.powi(t);
-            for i in 0..m {
-                let g = 2.0 * (grad[i] - p.b[i]);
-                mk[i] = params.beta1 * mk[i] + (1.0 - params.beta1) * g;
-                vk[i] = params.beta2 * vk[i] + (1.0 - params.beta2) * g * g;
-                let mhat = mk[i] / c1;
-                let vhat = vk[i] / c2;
-                wk[i] -= params.learning_rate * mhat / (vhat.sqrt() + params.epsilon);
+            for (g, b) in grad.iter_mut().zip(&p.b) {
+                *g = 2.0 * (*g - b);
             }
+            adam.step_slice(wk, &grad);
         }
     }
 }
@@ -477,7 +482,7 @@ mod tests {
         let got = g.loss(&w[60..80], &b, zz, 0.0);
         assert!(got < 0.05 * zz, "adam loss {got} vs zz {zz}, ridge {best}");
         assert!(w[..60].iter().all(|x| *x == 0.0), "other rows untouched");
-        assert_eq!(st.t, [0, 0, 0, 500, 0, 0]);
+        assert_eq!(st.steps(), [0, 0, 0, 500, 0, 0]);
     }
 
     #[test]

@@ -5,7 +5,7 @@
 use purkinje_arm::SimArmParams;
 use purkinje_arm::target::TargetConfig;
 use purkinje_control::babble::BabbleConfig;
-use purkinje_control::cerebellum::{ConfigError, Learner, LoopConfig, Paths};
+use purkinje_control::cerebellum::{ConfigError, Learner, LoopConfig, Paths, Schedule};
 use purkinje_ik::MlpConfig;
 use purkinje_reservoir::{EsnEnsembleConfig, RebasicsConfig};
 use serde::{Deserialize, Serialize};
@@ -134,6 +134,9 @@ pub struct ExperimentConfig {
     pub reservoirs: Reservoirs,
     /// The conditions.
     pub conditions: Vec<ConditionConfig>,
+    /// Welch's t-tests of every condition against this one only (default: every pair).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compare_to: Option<String>,
 }
 
 impl Default for ExperimentConfig {
@@ -163,7 +166,7 @@ pub enum ExperimentConfigError {
         source: ConfigError,
     },
     /// Not a preset name and no such file.
-    #[error("'{0}' is neither a preset (thesis, full, run) nor a readable file")]
+    #[error("'{0}' is neither a preset (thesis, full, variants, run) nor a readable file")]
     UnknownPreset(String),
 }
 
@@ -241,6 +244,11 @@ impl ExperimentConfig {
                 ));
             }
         }
+        if let Some(name) = &self.compare_to
+            && !names.contains(name)
+        {
+            return Err(err("compare_to", name, "the name of one of the [[conditions]]"));
+        }
         Ok(())
     }
 
@@ -265,6 +273,7 @@ impl ExperimentConfig {
         let mut cfg = match name_or_path {
             "thesis" => preset_thesis(),
             "full" => preset_full(runs.unwrap_or(3)),
+            "variants" => preset_variants(),
             "run" => preset_run(),
             path => {
                 let text = std::fs::read_to_string(path)
@@ -310,6 +319,7 @@ fn base(name: &str) -> ExperimentConfig {
         runs: 3,
         reservoirs: Reservoirs::default(),
         conditions: Vec::new(),
+        compare_to: None,
     }
 }
 
@@ -357,13 +367,68 @@ pub fn preset_full(runs: usize) -> ExperimentConfig {
     ExperimentConfig { runs, conditions, ..base("full") }
 }
 
+/// purkinje's own switches, one at a time and combined, against the thesis's condition
+/// (reBASICS, both paths, Adam, κ = 1, no lead), 3 runs each: the paths alone; a lead
+/// (automatic) and a gain κ = 0.5 on the input path, alone and together (the recommended
+/// condition); the same on both paths; the smoothness penalty on the angle path; the
+/// sequential and alternating schedules; the ridge, LMS, RLS and sign-Hebbian learners on the
+/// recommended setting; and the ILC baseline without a reservoir. The evidence behind the
+/// recommended condition (README).
+pub fn preset_variants() -> ExperimentConfig {
+    use ReservoirChoice::Rebasics;
+    let cond = |name: &str, paths: Paths, f: &dyn Fn(&mut LoopConfig)| {
+        let mut c = ConditionConfig::new(name, Rebasics, paths);
+        f(&mut c.loop_config);
+        c
+    };
+    let lead = |l: &mut LoopConfig| l.auto_lead = true;
+    let half = |l: &mut LoopConfig| l.kappa = 0.5;
+    let both_switches = |l: &mut LoopConfig| {
+        l.auto_lead = true;
+        l.kappa = 0.5;
+    };
+    let learner = |learner: Learner| {
+        move |l: &mut LoopConfig| {
+            both_switches(l);
+            l.learner = learner;
+        }
+    };
+    let mut ilc = ConditionConfig::new("ilc-input", ReservoirChoice::None, Paths::Input);
+    ilc.loop_config.learner = Learner::Ilc;
+    both_switches(&mut ilc.loop_config);
+    let conditions = vec![
+        thesis_condition(),
+        cond("input", Paths::Input, &|_| {}),
+        cond("angle", Paths::Angle, &|_| {}),
+        cond("input-lead", Paths::Input, &lead),
+        cond("input-kappa", Paths::Input, &half),
+        recommended_condition(),
+        cond("both-lead-kappa", Paths::Both, &both_switches),
+        cond("angle-smooth", Paths::Angle, &|l| l.smoothness = 1.0),
+        cond("angle-lead-kappa", Paths::Angle, &both_switches),
+        cond("both-sequential", Paths::Both, &|l| l.schedule = Schedule::Sequential),
+        cond("both-alternating", Paths::Both, &|l| l.schedule = Schedule::Alternating),
+        cond("recommended-ridge", Paths::Input, &learner(Learner::Ridge)),
+        cond("recommended-lms", Paths::Input, &learner(Learner::Lms)),
+        cond("recommended-rls", Paths::Input, &learner(Learner::Rls)),
+        cond("recommended-hebbian", Paths::Input, &learner(Learner::Hebbian)),
+        ilc,
+    ];
+    ExperimentConfig {
+        mlp_only_repeats: 0,
+        conditions,
+        compare_to: Some("thesis".into()),
+        ..base("variants")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn presets_validate_and_round_trip_through_toml() {
-        for cfg in [preset_run(), preset_thesis(), preset_full(2)] {
+        for cfg in [preset_run(), preset_thesis(), preset_full(2), preset_variants()] {
             cfg.validate().unwrap();
             let text = cfg.to_toml();
             let back = ExperimentConfig::from_toml(&text, "x.toml").unwrap();

@@ -429,8 +429,7 @@ fn features_for_run(
                     "ESN ensemble {} × {} (run {run})",
                     c.modules, c.neurons
                 )));
-                let e = EsnEnsemble::build(&c, reservoir_seed(cfg, "esn", run))
-                    .map_err(stage("building the ESN ensemble"))?;
+                let e = build_esn(&c, reservoir_seed(cfg, "esn", run), cache)?;
                 let input = yd_scaling.apply(&yd).map_err(stage("ESN input"))?;
                 let f = e.features(&input).map_err(stage("running the ESN ensemble"))?;
                 out.push((kind, Features::Static(Arc::new(f))));
@@ -444,8 +443,7 @@ fn features_for_run(
                     "ESN ensemble [y_d; θ] {} × {} (run {run})",
                     c.modules, c.neurons
                 )));
-                let e = EsnEnsemble::build(&c, reservoir_seed(cfg, "esn-theta", run))
-                    .map_err(stage("building the ESN ensemble"))?;
+                let e = build_esn(&c, reservoir_seed(cfg, "esn-theta", run), cache)?;
                 let scaling = yd_scaling.concat(&InputScaling::joint_percent(4));
                 out.push((kind, Features::Theta { ensemble: Arc::new(e), scaling }));
             }
@@ -453,6 +451,20 @@ fn features_for_run(
         }
     }
     Ok(out)
+}
+
+/// An ESN ensemble, through the cache when there is one (it keeps the modules' spectral
+/// radii, the expensive part of a build).
+fn build_esn(
+    c: &purkinje_reservoir::EsnEnsembleConfig,
+    seed: u64,
+    cache: Option<&Path>,
+) -> Result<EsnEnsemble, ExperimentError> {
+    match cache {
+        Some(dir) => EsnEnsemble::build_cached(c, seed, dir).map(|(e, _)| e),
+        None => EsnEnsemble::build(c, seed),
+    }
+    .map_err(stage("building the ESN ensemble"))
 }
 
 fn theta_features(

@@ -155,8 +155,13 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
     let bc = &conditions[best_idx];
     let run0 = out.runs.iter().find(|r| r.condition == bc.name);
     let mut tests = Vec::new();
+    let reference =
+        cfg.compare_to.as_ref().and_then(|n| conditions.iter().position(|c| &c.name == n));
     for i in 0..conditions.len() {
         for j in i + 1..conditions.len() {
+            if reference.is_some_and(|r| i != r && j != r) {
+                continue;
+            }
             let a: Vec<f64> = out
                 .runs
                 .iter()

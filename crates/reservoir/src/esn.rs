@@ -1,6 +1,8 @@
 //! The ESN ensemble (thesis Table 3.1, left column): M Simple-ESN modules driven by the same
 //! input, one readout unit each, and the [`InputScaling`] that maps raw inputs to (−1, 1).
 
+use std::path::Path;
+
 use purkinje_core::Matrix;
 use purkinje_core::seed::{derive_seed, rng};
 use rayon::prelude::*;
@@ -8,9 +10,20 @@ use rayon::prelude::*;
 use crate::config::EsnEnsembleConfig;
 use crate::error::ReservoirError;
 use crate::module::EsnModule;
+use crate::rebasics::CACHE_FORMAT_VERSION;
+use serde::{Deserialize, Serialize};
 
 /// The seed label of ESN-ensemble module k: `derive_seed(master, ESN_LABEL, k)`.
 pub const ESN_LABEL: &str = "esn.module";
+
+/// What the ESN cache stores: each module's ρ(W) before rescaling, as `f64::to_bits`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct EsnCacheMeta {
+    format_version: u32,
+    config: EsnEnsembleConfig,
+    seed: u64,
+    raw_radius_bits: Vec<u64>,
+}
 
 /// A built ESN ensemble: its config, master seed and modules.
 #[derive(Debug, Clone)]
@@ -27,22 +40,77 @@ impl EsnEnsemble {
     /// Draws every module (in parallel across modules; the result does not depend on the
     /// thread count).
     pub fn build(config: &EsnEnsembleConfig, seed: u64) -> Result<Self, ReservoirError> {
+        Self::build_with(config, seed, None)
+    }
+
+    fn build_with(
+        config: &EsnEnsembleConfig,
+        seed: u64,
+        known_radii: Option<&[f64]>,
+    ) -> Result<Self, ReservoirError> {
         config.validate()?;
         let modules = (0..config.modules)
             .into_par_iter()
             .map(|k| {
                 let mut r = rng(derive_seed(seed, ESN_LABEL, k as u64));
-                EsnModule::draw(
+                EsnModule::draw_with(
                     &mut r,
                     config.neurons,
                     config.inputs,
                     config.connectivity,
                     config.spectral_radius,
                     config.leak,
+                    known_radii.map(|v| v[k]),
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self { config: config.clone(), seed, modules })
+    }
+
+    /// [`EsnEnsemble::build`] through an on-disk cache. The weights (M·N² values, 640 MB at
+    /// the defaults) are cheap to redraw from the seed; what is expensive is the eigenvalue
+    /// solve for each module's ρ(W). So the cache stores only the M raw spectral radii (as
+    /// exact bit patterns), keyed by SHA-256 of (format, config, seed); a hit redraws the
+    /// weights and skips the solves, which gives a bit-identical ensemble. Returns
+    /// `(ensemble, hit)`.
+    pub fn build_cached(
+        config: &EsnEnsembleConfig,
+        seed: u64,
+        cache_dir: &Path,
+    ) -> Result<(Self, bool), ReservoirError> {
+        config.validate()?;
+        let json = serde_json::to_string(config).unwrap_or_default();
+        let key = crate::rebasics::cache_key("esn", &json, seed);
+        let path = cache_dir.join(format!("esn-{}.json", &key[..32]));
+        if path.exists() {
+            let bad = |problem: String| ReservoirError::CacheFormat { path: path.clone(), problem };
+            let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
+            let meta: EsnCacheMeta = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+            if meta.format_version == CACHE_FORMAT_VERSION
+                && &meta.config == config
+                && meta.seed == seed
+            {
+                if meta.raw_radius_bits.len() != config.modules {
+                    return Err(bad(format!(
+                        "{} radii for {} modules",
+                        meta.raw_radius_bits.len(),
+                        config.modules
+                    )));
+                }
+                let radii: Vec<f64> =
+                    meta.raw_radius_bits.iter().map(|&b| f64::from_bits(b)).collect();
+                return Ok((Self::build_with(config, seed, Some(&radii))?, true));
+            }
+        }
+        let built = Self::build(config, seed)?;
+        let meta = EsnCacheMeta {
+            format_version: CACHE_FORMAT_VERSION,
+            config: config.clone(),
+            seed,
+            raw_radius_bits: built.modules.iter().map(|m| m.raw_radius.to_bits()).collect(),
+        };
+        purkinje_core::io::write_json(&path, &meta)?;
+        Ok((built, false))
     }
 
     /// Runs every module over `input` (T × D, already normalised to (−1, 1)) after

@@ -44,6 +44,21 @@ impl EsnModule {
         spectral_radius: f64,
         leak: f64,
     ) -> Result<Self, ReservoirError> {
+        Self::draw_with(rng, neurons, inputs, connectivity, spectral_radius, leak, None)
+    }
+
+    /// [`EsnModule::draw`], taking ρ(W) as given (`known_raw_radius`, e.g. from a cache of an
+    /// earlier draw from the same stream) instead of solving for it; the weights are drawn all
+    /// the same, so the module is bit-identical to a fresh draw.
+    pub(crate) fn draw_with(
+        rng: &mut impl rand::Rng,
+        neurons: usize,
+        inputs: usize,
+        connectivity: f64,
+        spectral_radius: f64,
+        leak: f64,
+        known_raw_radius: Option<f64>,
+    ) -> Result<Self, ReservoirError> {
         let n = neurons;
         let w_in: Vec<f64> = (0..n * (1 + inputs)).map(|_| rng.random::<f64>() - 0.5).collect();
         let mut w: Vec<f64> = (0..n * n).map(|_| rng.random::<f64>() - 0.5).collect();
@@ -55,7 +70,10 @@ impl EsnModule {
             }
         }
         let readout = rng.random_range(0..n);
-        let raw_radius = eigen::spectral_radius(n, &w)?;
+        let raw_radius = match known_raw_radius {
+            Some(r) => r,
+            None => eigen::spectral_radius(n, &w)?,
+        };
         // A nilpotent draw (ρ = 0, only possible when sparse) cannot be rescaled: keep it.
         let scale = if raw_radius > 0.0 { spectral_radius / raw_radius } else { 1.0 };
         let mut w_t = vec![0.0; n * n];

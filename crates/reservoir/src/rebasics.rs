@@ -260,6 +260,14 @@ pub struct Rebasics {
     pub attempts: Vec<u32>,
 }
 
+/// A reservoir cache key: SHA-256 (hex) over `purkinje-<kind> v<format>`, the config's JSON
+/// and the seed.
+pub(crate) fn cache_key(kind: &str, config_json: &str, seed: u64) -> String {
+    let mut h = sha2::Sha256::new();
+    h.update(format!("purkinje-{kind} v{CACHE_FORMAT_VERSION}\n{config_json}\nseed={seed}\n"));
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
 /// What the cache stores beside the features.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct CacheMeta {
@@ -308,10 +316,7 @@ impl Rebasics {
 
     /// The cache key: SHA-256 over the format version, the config (JSON) and the seed.
     pub fn cache_key(spec: &RebasicsSpec, seed: u64) -> String {
-        let json = serde_json::to_string(spec).unwrap_or_default();
-        let mut h = sha2::Sha256::new();
-        h.update(format!("purkinje-rebasics v{CACHE_FORMAT_VERSION}\n{json}\nseed={seed}\n"));
-        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+        cache_key("rebasics", &serde_json::to_string(spec).unwrap_or_default(), seed)
     }
 
     fn cache_paths(spec: &RebasicsSpec, seed: u64, dir: &Path) -> (PathBuf, PathBuf) {

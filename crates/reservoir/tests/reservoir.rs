@@ -86,3 +86,27 @@ fn full_thesis_rebasics_builds() {
     assert_eq!((r.features().rows, r.features().cols), (600, 800));
     assert!(r.features().is_finite());
 }
+
+#[test]
+fn esn_cache_hit_is_bit_identical_and_keyed_by_config_and_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg =
+        EsnEnsembleConfig { modules: 3, neurons: 60, inputs: 2, ..EsnEnsembleConfig::default() };
+    let (fresh, hit) = EsnEnsemble::build_cached(&cfg, 11, dir.path()).unwrap();
+    assert!(!hit);
+    let (cached, hit) = EsnEnsemble::build_cached(&cfg, 11, dir.path()).unwrap();
+    assert!(hit);
+    assert_eq!(cached.modules, fresh.modules, "a cache hit redraws the same weights");
+    assert_eq!(bits(&cached.features(&input()).unwrap()), bits(&fresh.features(&input()).unwrap()));
+    assert_eq!(fresh.modules, EsnEnsemble::build(&cfg, 11).unwrap().modules);
+    // another seed or config is another entry
+    assert!(!EsnEnsemble::build_cached(&cfg, 12, dir.path()).unwrap().1);
+    let g = EsnEnsembleConfig { spectral_radius: 0.8, ..cfg.clone() };
+    assert!(!EsnEnsemble::build_cached(&g, 11, dir.path()).unwrap().1);
+    // a damaged entry is a clear error naming the file
+    for e in std::fs::read_dir(dir.path()).unwrap() {
+        std::fs::write(e.unwrap().path(), "{ not json").unwrap();
+    }
+    let err = EsnEnsemble::build_cached(&cfg, 11, dir.path()).unwrap_err().to_string();
+    assert!(err.contains("esn-") && err.contains(".json"), "{err}");
+}

@@ -1,4 +1,4 @@
-//! `purkinje experiment thesis|full|FILE`: run an experiment (conditions × runs) into a
+//! `purkinje experiment thesis|full|variants|run|FILE`: run an experiment (conditions × runs) into a
 //! results directory, with progress, then print the per-condition summary.
 
 use std::collections::BTreeMap;
@@ -18,8 +18,10 @@ use crate::output::Output;
 /// Arguments of `purkinje experiment`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A preset (`thesis`: the thesis's grid; `full`: every reservoir × every path; `run`:
-    /// the main job's two conditions) or a TOML file (`purkinje config --default` prints one).
+    /// A preset (`thesis`: the thesis's grid; `full`: every reservoir × every path;
+    /// `variants`: purkinje's switches — lead, κ, smoothness, schedules, learners, ILC —
+    /// against the thesis's condition; `run`: the main job's two conditions) or a TOML file
+    /// (`purkinje config --default` prints one).
     pub experiment: String,
     /// Runs (seeded repetitions) per condition (default: the config's; the presets use 3).
     #[arg(long)]
