@@ -62,6 +62,11 @@ pub struct InspectArgs {
     /// two-dimensional circle. reBASICS kinds always use their pulse.
     #[arg(long)]
     input: Option<PathBuf>,
+    /// Feed the ESN ensemble the input as given (e.g. raw pixels) instead of scaled to
+    /// (−1, 1): large inputs saturate tanh, and the modules' outputs become nearly constant
+    /// and alike (a high degree of correlation).
+    #[arg(long)]
+    raw_input: bool,
     /// Folder for features.npy, features.csv and fft_summary.csv.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -172,9 +177,13 @@ fn inspect(a: InspectArgs, out: &Output) -> anyhow::Result<()> {
                 None => default_input(),
             };
             let c = EsnEnsembleConfig { inputs: raw.cols, ..c.clone() };
-            let scaled = InputScaling::fit(&raw)
-                .and_then(|s| s.apply(&raw))
-                .context("scaling the input to (-1, 1)")?;
+            let scaled = if a.raw_input {
+                raw
+            } else {
+                InputScaling::fit(&raw)
+                    .and_then(|s| s.apply(&raw))
+                    .context("scaling the input to (-1, 1)")?
+            };
             out.info(format!(
                 "building ESN ensemble: {} modules x {} neurons ({} inputs)",
                 c.modules, c.neurons, c.inputs
