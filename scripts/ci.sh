@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Runs exactly what CI runs (.ci/run calls this): formatting, lints, the test suite, docs,
-# and a compile of the benchmarks. Needs only the Rust toolchain and cargo-nextest.
+# Runs exactly what CI runs (.ci/run calls this): formatting, lints, the test suite and the doc
+# tests. Needs only the Rust toolchain and cargo-nextest. clippy --all-targets type-checks the
+# benchmarks and examples too; their release build is left to `cargo bench` (it doubled CI's
+# time on 2 cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
@@ -16,7 +18,5 @@ step "tests (the README's test command)"
 cargo nextest run --workspace --locked --no-fail-fast
 step "doc tests"
 cargo test --workspace --doc --locked
-step "benchmarks compile"
-cargo bench --workspace --no-run --locked
 echo
 echo "ci: all checks passed"

@@ -301,7 +301,7 @@ pub fn safe_command(command: Joints, previous: Joints, max_step_pct: Option<f64>
 /// Whole milliseconds, rounded up, so a silence that broke a limit of `L` ms is reported as more
 /// than `L` (truncation reported 200 ms for a silence of 200.4 ms against a 200 ms limit).
 fn millis_rounded_up(d: Duration) -> u64 {
-    d.as_micros().div_ceil(1000).min(u128::from(u64::MAX)) as u64
+    d.as_nanos().div_ceil(1_000_000).min(u128::from(u64::MAX)) as u64
 }
 
 fn measured(sensors: &Mutex<SensorShared>, active: &[usize; N_JOINTS]) -> Joints {
@@ -600,6 +600,8 @@ mod tests {
     #[test]
     fn regression_watchdog_silence_reported_above_the_limit() {
         assert_eq!(millis_rounded_up(Duration::from_micros(200_400)), 201);
+        // a silence a few nanoseconds over the limit is still reported as over it
+        assert_eq!(millis_rounded_up(Duration::from_nanos(200_000_001)), 201);
         assert_eq!(millis_rounded_up(Duration::from_millis(200)), 200);
         assert_eq!(millis_rounded_up(Duration::MAX), u64::MAX);
     }
