@@ -19,6 +19,8 @@ pub struct Seeds {
     /// Babbling and the MLP (default 2).
     pub data: u64,
     /// Reservoirs: run r's reservoir of each kind is built from this seed and r (default 3).
+    /// ESN(y_d) and ESN([y_d; θ]) of one run share a seed and so their recurrent weights: a
+    /// paired comparison in which only the input differs.
     pub reservoir: u64,
 }
 

@@ -407,6 +407,10 @@ fn features_for_run(
     let yd = target.to_matrix();
     let yd_scaling = InputScaling::fit(&yd).map_err(stage("input scaling"))?;
     let mut out = Vec::new();
+    // ESN(y_d) and ESN([y_d; θ]) of one run share their recurrent weights (one seed; only the
+    // input weights differ): a paired comparison, and one set of eigenvalue solves.
+    let esn_seed = reservoir_seed(cfg, "esn", run);
+    let mut esn_built: Option<EsnEnsemble> = None;
     for kind in kinds {
         match kind {
             ReservoirChoice::Rebasics => {
@@ -429,9 +433,21 @@ fn features_for_run(
                     "ESN ensemble {} × {} (run {run})",
                     c.modules, c.neurons
                 )));
-                let e = build_esn(&c, reservoir_seed(cfg, "esn", run), cache)?;
                 let input = yd_scaling.apply(&yd).map_err(stage("ESN input"))?;
-                let f = e.features(&input).map_err(stage("running the ESN ensemble"))?;
+                let f = match cache {
+                    Some(dir) => {
+                        let (f, e) = EsnEnsemble::features_cached(&c, esn_seed, &input, dir)
+                            .map_err(stage("running the ESN ensemble"))?;
+                        esn_built = e;
+                        f
+                    }
+                    None => {
+                        let e = build_esn(&c, esn_seed, None)?;
+                        let f = e.features(&input).map_err(stage("running the ESN ensemble"))?;
+                        esn_built = Some(e);
+                        f
+                    }
+                };
                 out.push((kind, Features::Static(Arc::new(f))));
             }
             ReservoirChoice::EsnTheta => {
@@ -443,7 +459,10 @@ fn features_for_run(
                     "ESN ensemble [y_d; θ] {} × {} (run {run})",
                     c.modules, c.neurons
                 )));
-                let e = build_esn(&c, reservoir_seed(cfg, "esn-theta", run), cache)?;
+                let e = match esn_built.take() {
+                    Some(e) => e.with_inputs(6).map_err(stage("building the ESN ensemble"))?,
+                    None => build_esn(&c, esn_seed, cache)?,
+                };
                 let scaling = yd_scaling.concat(&InputScaling::joint_percent(4));
                 out.push((kind, Features::Theta { ensemble: Arc::new(e), scaling }));
             }

@@ -1,7 +1,7 @@
 //! The ESN ensemble (thesis Table 3.1, left column): M Simple-ESN modules driven by the same
 //! input, one readout unit each, and the [`InputScaling`] that maps raw inputs to (−1, 1).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use purkinje_core::Matrix;
 use purkinje_core::seed::{derive_seed, rng};
@@ -13,16 +13,34 @@ use crate::module::EsnModule;
 use crate::rebasics::CACHE_FORMAT_VERSION;
 use serde::{Deserialize, Serialize};
 
-/// The seed label of ESN-ensemble module k: `derive_seed(master, ESN_LABEL, k)`.
+/// The seed label of ESN-ensemble module k's recurrent stream (`W`, its mask, the readout
+/// unit): `derive_seed(master, ESN_LABEL, k)`.
 pub const ESN_LABEL: &str = "esn.module";
 
-/// What the ESN cache stores: each module's ρ(W) before rescaling, as `f64::to_bits`.
+/// The seed label of ESN-ensemble module k's input stream (`W_in`):
+/// `derive_seed(master, ESN_INPUT_LABEL, k)`. Kept apart from the recurrent stream so that
+/// ensembles with the same seed that differ only in their input (`y_d` vs `[y_d; θ]`), leak,
+/// g or warm-up share their recurrent weights and the expensive ρ(W).
+pub const ESN_INPUT_LABEL: &str = "esn.module.input";
+
+/// What the radii cache stores: ρ(W) of modules 0, 1, … before rescaling, as `f64::to_bits`.
+/// ρ(W) depends only on the recurrent draw, so the entry is keyed by N, p and the seed alone.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-struct EsnCacheMeta {
+struct RadiiCacheMeta {
+    format_version: u32,
+    neurons: usize,
+    connectivity: f64,
+    seed: u64,
+    raw_radius_bits: Vec<u64>,
+}
+
+/// What the features cache stores beside the T × M matrix.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct FeaturesCacheMeta {
     format_version: u32,
     config: EsnEnsembleConfig,
     seed: u64,
-    raw_radius_bits: Vec<u64>,
+    input_sha256: String,
 }
 
 /// A built ESN ensemble: its config, master seed and modules.
@@ -32,7 +50,8 @@ pub struct EsnEnsemble {
     pub config: EsnEnsembleConfig,
     /// The master seed.
     pub seed: u64,
-    /// The modules, module k drawn from `derive_seed(seed, "esn.module", k)`.
+    /// The modules, module k drawn from `derive_seed(seed, "esn.module", k)` (recurrent) and
+    /// `derive_seed(seed, "esn.module.input", k)` (input weights).
     pub modules: Vec<EsnModule>,
 }
 
@@ -40,77 +59,144 @@ impl EsnEnsemble {
     /// Draws every module (in parallel across modules; the result does not depend on the
     /// thread count).
     pub fn build(config: &EsnEnsembleConfig, seed: u64) -> Result<Self, ReservoirError> {
-        Self::build_with(config, seed, None)
+        Self::build_with(config, seed, &[])
     }
 
+    /// Module k takes ρ(W) from `known_radii[k]` when there is one, else solves for it.
     fn build_with(
         config: &EsnEnsembleConfig,
         seed: u64,
-        known_radii: Option<&[f64]>,
+        known_radii: &[f64],
     ) -> Result<Self, ReservoirError> {
         config.validate()?;
         let modules = (0..config.modules)
             .into_par_iter()
             .map(|k| {
-                let mut r = rng(derive_seed(seed, ESN_LABEL, k as u64));
-                EsnModule::draw_with(
-                    &mut r,
+                EsnModule::draw_split(
+                    &mut rng(derive_seed(seed, ESN_LABEL, k as u64)),
+                    &mut rng(derive_seed(seed, ESN_INPUT_LABEL, k as u64)),
                     config.neurons,
                     config.inputs,
                     config.connectivity,
                     config.spectral_radius,
                     config.leak,
-                    known_radii.map(|v| v[k]),
+                    known_radii.get(k).copied(),
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self { config: config.clone(), seed, modules })
     }
 
+    /// The same ensemble with another input dimension: the same recurrent weights, ρ(W) and
+    /// readout units (no eigenvalue solve), fresh input weights from the input streams. Equal
+    /// to `EsnEnsemble::build` with `inputs` changed, bit for bit. Takes `self` so that its
+    /// weights are freed before the new ones are drawn (640 MB each at the defaults).
+    pub fn with_inputs(self, inputs: usize) -> Result<Self, ReservoirError> {
+        let Self { config, seed, modules } = self;
+        let radii: Vec<f64> = modules.iter().map(|m| m.raw_radius).collect();
+        drop(modules);
+        Self::build_with(&EsnEnsembleConfig { inputs, ..config }, seed, &radii)
+    }
+
     /// [`EsnEnsemble::build`] through an on-disk cache. The weights (M·N² values, 640 MB at
     /// the defaults) are cheap to redraw from the seed; what is expensive is the eigenvalue
-    /// solve for each module's ρ(W). So the cache stores only the M raw spectral radii (as
-    /// exact bit patterns), keyed by SHA-256 of (format, config, seed); a hit redraws the
-    /// weights and skips the solves, which gives a bit-identical ensemble. Returns
-    /// `(ensemble, hit)`.
+    /// solve for each module's ρ(W). So the cache stores only the raw spectral radii (as
+    /// exact bit patterns), keyed by SHA-256 of (format, N, p, seed) — ρ(W) depends on
+    /// nothing else, so ensembles differing in M, D, α, g or warm-up share an entry (an entry
+    /// shorter than M is extended). A hit redraws the weights and skips the solves, which
+    /// gives a bit-identical ensemble. Returns `(ensemble, hit)`; `hit` means no solve ran.
     pub fn build_cached(
         config: &EsnEnsembleConfig,
         seed: u64,
         cache_dir: &Path,
     ) -> Result<(Self, bool), ReservoirError> {
         config.validate()?;
-        let json = serde_json::to_string(config).unwrap_or_default();
-        let key = crate::rebasics::cache_key("esn", &json, seed);
-        let path = cache_dir.join(format!("esn-{}.json", &key[..32]));
+        let path = Self::radii_path(config, seed, cache_dir);
+        let mut known = Vec::new();
         if path.exists() {
             let bad = |problem: String| ReservoirError::CacheFormat { path: path.clone(), problem };
-            let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
-            let meta: EsnCacheMeta = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+            let meta: RadiiCacheMeta = read_json(&path).map_err(bad)?;
+            if meta.format_version == CACHE_FORMAT_VERSION
+                && meta.neurons == config.neurons
+                && meta.connectivity.to_bits() == config.connectivity.to_bits()
+                && meta.seed == seed
+            {
+                known = meta.raw_radius_bits.iter().map(|&b| f64::from_bits(b)).collect();
+            }
+        }
+        let hit = known.len() >= config.modules;
+        let built = Self::build_with(config, seed, &known)?;
+        if !hit {
+            let meta = RadiiCacheMeta {
+                format_version: CACHE_FORMAT_VERSION,
+                neurons: config.neurons,
+                connectivity: config.connectivity,
+                seed,
+                raw_radius_bits: built.modules.iter().map(|m| m.raw_radius.to_bits()).collect(),
+            };
+            purkinje_core::io::write_json(&path, &meta)?;
+        }
+        Ok((built, hit))
+    }
+
+    fn radii_path(config: &EsnEnsembleConfig, seed: u64, dir: &Path) -> PathBuf {
+        let json = format!("neurons={}\nconnectivity={:?}", config.neurons, config.connectivity);
+        let key = crate::rebasics::cache_key("esn-radii", &json, seed);
+        dir.join(format!("esn-radii-{}.json", &key[..32]))
+    }
+
+    /// [`EsnEnsemble::features`] of the ensemble `(config, seed)` through an on-disk cache
+    /// keyed by SHA-256 of (format, config, seed, the input's shape and bits): for inputs that
+    /// do not change between runs (the target `y_d`), a second run reads the T × M matrix
+    /// instead of drawing and running 640 MB of weights. A miss builds the ensemble (through
+    /// the radii cache of [`EsnEnsemble::build_cached`]), runs it, stores the features
+    /// (atomic writes, the matrix first and the metadata last) and returns the ensemble too;
+    /// a hit returns `None` for it.
+    pub fn features_cached(
+        config: &EsnEnsembleConfig,
+        seed: u64,
+        input: &Matrix,
+        cache_dir: &Path,
+    ) -> Result<(Matrix, Option<Self>), ReservoirError> {
+        config.validate()?;
+        check_input(input, config.inputs)?;
+        let input_sha256 = digest(input);
+        let json = serde_json::to_string(config).unwrap_or_default();
+        let key =
+            crate::rebasics::cache_key("esn-features", &format!("{json}\n{input_sha256}"), seed);
+        let stem = format!("esn-features-{}", &key[..32]);
+        let (npy, meta_path) =
+            (cache_dir.join(format!("{stem}.npy")), cache_dir.join(format!("{stem}.json")));
+        if meta_path.exists() && npy.exists() {
+            let bad =
+                |problem: String| ReservoirError::CacheFormat { path: meta_path.clone(), problem };
+            let meta: FeaturesCacheMeta = read_json(&meta_path).map_err(bad)?;
             if meta.format_version == CACHE_FORMAT_VERSION
                 && &meta.config == config
                 && meta.seed == seed
+                && meta.input_sha256 == input_sha256
             {
-                if meta.raw_radius_bits.len() != config.modules {
+                let features = Matrix::read_npy(&npy)?;
+                if (features.rows, features.cols) != (input.rows, config.modules) {
                     return Err(bad(format!(
-                        "{} radii for {} modules",
-                        meta.raw_radius_bits.len(),
-                        config.modules
+                        "features are {} x {}, expected {} x {}",
+                        features.rows, features.cols, input.rows, config.modules
                     )));
                 }
-                let radii: Vec<f64> =
-                    meta.raw_radius_bits.iter().map(|&b| f64::from_bits(b)).collect();
-                return Ok((Self::build_with(config, seed, Some(&radii))?, true));
+                return Ok((features, None));
             }
         }
-        let built = Self::build(config, seed)?;
-        let meta = EsnCacheMeta {
+        let (ensemble, _) = Self::build_cached(config, seed, cache_dir)?;
+        let features = ensemble.features(input)?;
+        features.write_npy(&npy)?;
+        let meta = FeaturesCacheMeta {
             format_version: CACHE_FORMAT_VERSION,
             config: config.clone(),
             seed,
-            raw_radius_bits: built.modules.iter().map(|m| m.raw_radius.to_bits()).collect(),
+            input_sha256,
         };
-        purkinje_core::io::write_json(&path, &meta)?;
-        Ok((built, false))
+        purkinje_core::io::write_json(&meta_path, &meta)?;
+        Ok((features, Some(ensemble)))
     }
 
     /// Runs every module over `input` (T × D, already normalised to (−1, 1)) after
@@ -223,6 +309,23 @@ impl InputScaling {
         }
         Ok(out)
     }
+}
+
+/// SHA-256 of a matrix's shape and bit patterns, hex.
+fn digest(m: &Matrix) -> String {
+    use sha2::Digest as _;
+    let mut h = sha2::Sha256::new();
+    h.update(format!("{}x{}\n", m.rows, m.cols));
+    for v in &m.data {
+        h.update(v.to_bits().to_le_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Reads and parses a JSON cache entry; the error is the problem in words.
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+    serde_json::from_str(&text).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

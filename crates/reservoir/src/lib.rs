@@ -16,7 +16,14 @@
 //! Module k of every ensemble draws from its own stream,
 //! `purkinje_core::seed::derive_seed(master, "<kind>.module", k)`, so adding modules never
 //! changes existing ones, and ensembles are built in parallel across modules (rayon) with
-//! bit-identical results for any thread count.
+//! bit-identical results for any thread count. ESN modules draw their input weights from a
+//! second stream (`"esn.module.input"`), so ESN ensembles with one seed and different inputs
+//! share their recurrent weights and spectral radii.
+//!
+//! On-disk caches (keyed by SHA-256 of what determines the entry; a hit is bit-identical to a
+//! rebuild): reBASICS features ([`Rebasics::build_cached`]), the ESN modules' spectral radii
+//! ([`EsnEnsemble::build_cached`]) and ESN features for a fixed input
+//! ([`EsnEnsemble::features_cached`]).
 
 pub mod config;
 pub mod eigen;

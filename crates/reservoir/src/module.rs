@@ -6,7 +6,10 @@
 //!
 //! Weights are drawn from the module's own ChaCha8 stream in this order: `W_in` (N × (1 + D),
 //! row-major, U(−0.5, 0.5)), `W` (N × N, row-major, U(−0.5, 0.5)), then when p < 1 one
-//! uniform per entry of `W` (kept when < p), then the readout unit (uniform over 0..N).
+//! uniform per entry of `W` (kept when < p), then the readout unit (uniform over 0..N)
+//! ([`EsnModule::draw`], reBASICS's candidates). [`EsnModule::draw_split`] (the ESN ensemble)
+//! draws `W`, its mask and the readout unit from one stream and `W_in` from another, so
+//! modules that differ only in their input dimension share `W`, ρ(W) and the readout unit.
 //! `W` is rescaled by `g / ρ(W)` with ρ the exact spectral radius ([`crate::eigen`]).
 
 use rand::RngExt as _;
@@ -59,21 +62,52 @@ impl EsnModule {
         leak: f64,
         known_raw_radius: Option<f64>,
     ) -> Result<Self, ReservoirError> {
-        let n = neurons;
-        let w_in: Vec<f64> = (0..n * (1 + inputs)).map(|_| rng.random::<f64>() - 0.5).collect();
-        let mut w: Vec<f64> = (0..n * n).map(|_| rng.random::<f64>() - 0.5).collect();
-        if connectivity < 1.0 {
-            for v in &mut w {
-                if rng.random::<f64>() >= connectivity {
-                    *v = 0.0;
-                }
-            }
-        }
-        let readout = rng.random_range(0..n);
+        let w_in = draw_input(rng, neurons, inputs);
+        let w = draw_recurrent(rng, neurons, connectivity);
+        let readout = rng.random_range(0..neurons);
         let raw_radius = match known_raw_radius {
             Some(r) => r,
-            None => eigen::spectral_radius(n, &w)?,
+            None => eigen::spectral_radius(neurons, &w)?,
         };
+        Ok(Self::assemble(w_in, &w, readout, raw_radius, inputs, spectral_radius, leak))
+    }
+
+    /// Draws `W`, its mask (p < 1) and the readout unit from `recurrent`, then `W_in` from
+    /// `input`, each in the order of the module docs; ρ(W) is solved for unless
+    /// `known_raw_radius` gives it (e.g. from a cache, or from a module drawn from the same
+    /// `recurrent` stream with another input dimension). The ESN ensemble's draw.
+    #[allow(clippy::too_many_arguments)]
+    pub fn draw_split(
+        recurrent: &mut impl rand::Rng,
+        input: &mut impl rand::Rng,
+        neurons: usize,
+        inputs: usize,
+        connectivity: f64,
+        spectral_radius: f64,
+        leak: f64,
+        known_raw_radius: Option<f64>,
+    ) -> Result<Self, ReservoirError> {
+        let w = draw_recurrent(recurrent, neurons, connectivity);
+        let readout = recurrent.random_range(0..neurons);
+        let w_in = draw_input(input, neurons, inputs);
+        let raw_radius = match known_raw_radius {
+            Some(r) => r,
+            None => eigen::spectral_radius(neurons, &w)?,
+        };
+        Ok(Self::assemble(w_in, &w, readout, raw_radius, inputs, spectral_radius, leak))
+    }
+
+    /// Rescales `w` (row-major) by `g / ρ(W)` and stores it transposed.
+    fn assemble(
+        w_in: Vec<f64>,
+        w: &[f64],
+        readout: usize,
+        raw_radius: f64,
+        inputs: usize,
+        spectral_radius: f64,
+        leak: f64,
+    ) -> Self {
+        let n = w_in.len() / (1 + inputs);
         // A nilpotent draw (ρ = 0, only possible when sparse) cannot be rescaled: keep it.
         let scale = if raw_radius > 0.0 { spectral_radius / raw_radius } else { 1.0 };
         let mut w_t = vec![0.0; n * n];
@@ -82,7 +116,7 @@ impl EsnModule {
                 w_t[j * n + i] = w[i * n + j] * scale;
             }
         }
-        Ok(Self { neurons: n, inputs, leak, w_t, w_in, readout, raw_radius })
+        Self { neurons: n, inputs, leak, w_t, w_in, readout, raw_radius }
     }
 
     /// One step of eq. 2.1: `next = (1−α) x + α tanh(W_in [1; u] + W x)`.
@@ -122,6 +156,24 @@ impl EsnModule {
         }
         out
     }
+}
+
+/// `W_in`: N × (1 + D) row-major, U(−0.5, 0.5).
+fn draw_input(rng: &mut impl rand::Rng, neurons: usize, inputs: usize) -> Vec<f64> {
+    (0..neurons * (1 + inputs)).map(|_| rng.random::<f64>() - 0.5).collect()
+}
+
+/// `W`: N × N row-major, U(−0.5, 0.5); when p < 1, then one uniform per entry (kept when < p).
+fn draw_recurrent(rng: &mut impl rand::Rng, neurons: usize, connectivity: f64) -> Vec<f64> {
+    let mut w: Vec<f64> = (0..neurons * neurons).map(|_| rng.random::<f64>() - 0.5).collect();
+    if connectivity < 1.0 {
+        for v in &mut w {
+            if rng.random::<f64>() >= connectivity {
+                *v = 0.0;
+            }
+        }
+    }
+    w
 }
 
 /// `y += W x` with W given transposed (`w_t[j*n + i] = W[i][j]`): column axpys taken four

@@ -88,7 +88,7 @@ fn full_thesis_rebasics_builds() {
 }
 
 #[test]
-fn esn_cache_hit_is_bit_identical_and_keyed_by_config_and_seed() {
+fn esn_radii_cache_is_bit_identical_and_keyed_by_neurons_connectivity_and_seed() {
     let dir = tempfile::tempdir().unwrap();
     let cfg =
         EsnEnsembleConfig { modules: 3, neurons: 60, inputs: 2, ..EsnEnsembleConfig::default() };
@@ -99,14 +99,89 @@ fn esn_cache_hit_is_bit_identical_and_keyed_by_config_and_seed() {
     assert_eq!(cached.modules, fresh.modules, "a cache hit redraws the same weights");
     assert_eq!(bits(&cached.features(&input()).unwrap()), bits(&fresh.features(&input()).unwrap()));
     assert_eq!(fresh.modules, EsnEnsemble::build(&cfg, 11).unwrap().modules);
-    // another seed or config is another entry
+    // ρ(W) does not depend on g, α, D or the warm-up: those share the entry, and are still
+    // exactly what a fresh build gives
+    for other in [
+        EsnEnsembleConfig { spectral_radius: 0.8, ..cfg.clone() },
+        EsnEnsembleConfig { leak: 0.3, inputs: 6, warmup_steps: 2, ..cfg.clone() },
+    ] {
+        let (e, hit) = EsnEnsemble::build_cached(&other, 11, dir.path()).unwrap();
+        assert!(hit, "{other:?}");
+        assert_eq!(e.modules, EsnEnsemble::build(&other, 11).unwrap().modules);
+    }
+    // N, p and the seed make another entry
     assert!(!EsnEnsemble::build_cached(&cfg, 12, dir.path()).unwrap().1);
-    let g = EsnEnsembleConfig { spectral_radius: 0.8, ..cfg.clone() };
-    assert!(!EsnEnsemble::build_cached(&g, 11, dir.path()).unwrap().1);
+    assert!(
+        !EsnEnsemble::build_cached(
+            &EsnEnsembleConfig { neurons: 61, ..cfg.clone() },
+            11,
+            dir.path()
+        )
+        .unwrap()
+        .1
+    );
+    let sparse = EsnEnsembleConfig { connectivity: 0.5, ..cfg.clone() };
+    assert!(!EsnEnsemble::build_cached(&sparse, 11, dir.path()).unwrap().1);
+    // more modules than the entry holds: the missing ones are solved and the entry extended
+    let more = EsnEnsembleConfig { modules: 5, ..cfg.clone() };
+    let (grown, hit) = EsnEnsemble::build_cached(&more, 11, dir.path()).unwrap();
+    assert!(!hit);
+    assert_eq!(grown.modules, EsnEnsemble::build(&more, 11).unwrap().modules);
+    assert!(EsnEnsemble::build_cached(&more, 11, dir.path()).unwrap().1);
+    assert!(EsnEnsemble::build_cached(&cfg, 11, dir.path()).unwrap().1);
     // a damaged entry is a clear error naming the file
     for e in std::fs::read_dir(dir.path()).unwrap() {
         std::fs::write(e.unwrap().path(), "{ not json").unwrap();
     }
     let err = EsnEnsemble::build_cached(&cfg, 11, dir.path()).unwrap_err().to_string();
-    assert!(err.contains("esn-") && err.contains(".json"), "{err}");
+    assert!(err.contains("esn-radii-") && err.contains(".json"), "{err}");
+}
+
+#[test]
+fn esn_ensembles_differing_in_input_share_recurrent_weights() {
+    let two = EsnEnsembleConfig { modules: 3, neurons: 30, inputs: 2, ..Default::default() };
+    let six = EsnEnsembleConfig { inputs: 6, ..two.clone() };
+    let a = EsnEnsemble::build(&two, 5).unwrap();
+    let b = EsnEnsemble::build(&six, 5).unwrap();
+    for (ma, mb) in a.modules.iter().zip(&b.modules) {
+        assert_eq!(ma.w_t, mb.w_t);
+        assert_eq!(ma.readout, mb.readout);
+        assert_eq!(ma.raw_radius.to_bits(), mb.raw_radius.to_bits());
+        assert_eq!((ma.w_in.len(), mb.w_in.len()), (30 * 3, 30 * 7));
+    }
+    assert_eq!(a.with_inputs(6).unwrap().modules, b.modules, "with_inputs = a fresh build");
+}
+
+#[test]
+fn esn_features_cache_hit_is_bit_identical_and_keyed_by_the_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = EsnEnsembleConfig { modules: 3, neurons: 40, inputs: 2, ..Default::default() };
+    let want = EsnEnsemble::build(&cfg, 4).unwrap().features(&input()).unwrap();
+    let (f, built) = EsnEnsemble::features_cached(&cfg, 4, &input(), dir.path()).unwrap();
+    assert_eq!(bits(&f), bits(&want));
+    assert!(built.is_some(), "a miss builds the ensemble");
+    let (f, built) = EsnEnsemble::features_cached(&cfg, 4, &input(), dir.path()).unwrap();
+    assert_eq!(bits(&f), bits(&want));
+    assert!(built.is_none(), "a hit reads the features");
+    // one input value one ulp off, another seed, another g: other entries
+    let mut nudged = input();
+    nudged.data[17] = f64::from_bits(nudged.data[17].to_bits() + 1);
+    assert!(EsnEnsemble::features_cached(&cfg, 4, &nudged, dir.path()).unwrap().1.is_some());
+    assert!(EsnEnsemble::features_cached(&cfg, 5, &input(), dir.path()).unwrap().1.is_some());
+    let g = EsnEnsembleConfig { spectral_radius: 0.7, ..cfg.clone() };
+    let (fg, built) = EsnEnsemble::features_cached(&g, 4, &input(), dir.path()).unwrap();
+    assert!(built.is_some());
+    assert_eq!(bits(&fg), bits(&EsnEnsemble::build(&g, 4).unwrap().features(&input()).unwrap()));
+    // bad input is refused before anything is built
+    let wrong = Matrix::zeros(10, 3);
+    assert!(EsnEnsemble::features_cached(&cfg, 4, &wrong, dir.path()).is_err());
+    // a damaged entry names its file
+    for e in std::fs::read_dir(dir.path()).unwrap() {
+        let path = e.unwrap().path();
+        if path.to_string_lossy().contains("esn-features-") {
+            std::fs::write(path, "{ not json").unwrap();
+        }
+    }
+    let err = EsnEnsemble::features_cached(&cfg, 4, &input(), dir.path()).unwrap_err().to_string();
+    assert!(err.contains("esn-features-"), "{err}");
 }
