@@ -284,3 +284,24 @@ fn loopback_run_on_an_absent_or_lost_affetto_stops_cleanly() {
     // the resolved config was saved, so the run can be resumed once the robot is back
     assert!(out.join("config.toml").exists());
 }
+
+/// `config --preset variants` was refused ("expected thesis, full or run") though
+/// `experiment variants` ran it: the two commands now share one list of presets.
+#[test]
+fn regression_config_prints_every_preset_experiment_accepts() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in purkinje_experiment::config::PRESETS {
+        let o = bin().args(["config", "--preset", name]).output().unwrap();
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        // what it prints is a config that checks
+        let file = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&file, &o.stdout).unwrap();
+        let back = bin().arg("config").arg(&file).output().unwrap();
+        assert!(back.status.success(), "{name}: {}", String::from_utf8_lossy(&back.stderr));
+        assert_eq!(back.stdout, o.stdout, "{name} round-trips");
+    }
+    let o = bin().args(["config", "--preset", "nonsense"]).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("thesis, full, variants, run"), "{err}");
+}

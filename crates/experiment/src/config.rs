@@ -10,6 +10,9 @@ use purkinje_ik::MlpConfig;
 use purkinje_reservoir::{EsnEnsembleConfig, RebasicsConfig};
 use serde::{Deserialize, Serialize};
 
+/// The names of the built-in presets ([`ExperimentConfig::preset`]).
+pub const PRESETS: [&str; 4] = ["thesis", "full", "variants", "run"];
+
 /// The experiment's seeds (DESIGN.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -270,14 +273,23 @@ impl ExperimentConfig {
         toml::to_string(self).unwrap_or_else(|e| format!("# could not render the config: {e}\n"))
     }
 
-    /// A preset by name (`thesis`, `full`, `run`), or a TOML file.
-    pub fn resolve(name_or_path: &str, runs: Option<usize>) -> Result<Self, ExperimentConfigError> {
-        let mut cfg = match name_or_path {
+    /// The built-in preset `name` (one of [`PRESETS`]); `runs` only matters for `full`.
+    pub fn preset(name: &str, runs: Option<usize>) -> Option<Self> {
+        Some(match name {
             "thesis" => preset_thesis(),
             "full" => preset_full(runs.unwrap_or(3)),
             "variants" => preset_variants(),
             "run" => preset_run(),
-            path => {
+            _ => return None,
+        })
+    }
+
+    /// A preset by name (one of [`PRESETS`]), or a TOML file.
+    pub fn resolve(name_or_path: &str, runs: Option<usize>) -> Result<Self, ExperimentConfigError> {
+        let mut cfg = match Self::preset(name_or_path, runs) {
+            Some(cfg) => cfg,
+            None => {
+                let path = name_or_path;
                 let text = std::fs::read_to_string(path)
                     .map_err(|_| ExperimentConfigError::UnknownPreset(path.into()))?;
                 Self::from_toml(&text, path)?

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::config::EsnEnsembleConfig;
 use crate::error::ReservoirError;
 use crate::module::EsnModule;
-use crate::rebasics::CACHE_FORMAT_VERSION;
+use crate::rebasics::{CACHE_FORMAT_VERSION, read_json};
 use serde::{Deserialize, Serialize};
 
 /// The seed label of ESN-ensemble module k's recurrent stream (`W`, its mask, the readout
@@ -320,12 +320,6 @@ fn digest(m: &Matrix) -> String {
         h.update(v.to_bits().to_le_bytes());
     }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// Reads and parses a JSON cache entry; the error is the problem in words.
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-    serde_json::from_str(&text).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

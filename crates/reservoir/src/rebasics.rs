@@ -268,6 +268,12 @@ pub(crate) fn cache_key(kind: &str, config_json: &str, seed: u64) -> String {
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// Reads and parses a JSON cache entry; the error is the problem in words.
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+    serde_json::from_str(&text).map_err(|e| e.to_string())
+}
+
 /// What the cache stores beside the features.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct CacheMeta {
@@ -339,8 +345,7 @@ impl Rebasics {
         if meta_path.exists() && npy.exists() {
             let bad =
                 |problem: String| ReservoirError::CacheFormat { path: meta_path.clone(), problem };
-            let text = std::fs::read_to_string(&meta_path).map_err(|e| bad(e.to_string()))?;
-            let meta: CacheMeta = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+            let meta: CacheMeta = read_json(&meta_path).map_err(bad)?;
             if meta.format_version == CACHE_FORMAT_VERSION && meta.spec == spec && meta.seed == seed
             {
                 let features = Matrix::read_npy(&npy)?;

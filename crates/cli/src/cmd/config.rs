@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use purkinje_experiment::config::ExperimentConfig;
+use purkinje_experiment::config::{ExperimentConfig, PRESETS};
 
 use crate::output::Output;
 
@@ -12,7 +12,7 @@ pub struct Args {
     /// Print the full default config (the one `purkinje run` uses).
     #[arg(long, conflicts_with_all = ["preset", "file"])]
     pub default: bool,
-    /// Print a preset: thesis, full or run.
+    /// Print a preset: thesis, full, variants or run.
     #[arg(long, conflicts_with = "file")]
     pub preset: Option<String>,
     /// Check a config file and print it with every default filled in.
@@ -22,11 +22,9 @@ pub struct Args {
 /// Runs `purkinje config`.
 pub fn run(args: Args, out: &Output) -> anyhow::Result<()> {
     let cfg = if let Some(p) = &args.preset {
-        anyhow::ensure!(
-            matches!(p.as_str(), "thesis" | "full" | "run"),
-            "unknown preset '{p}', expected thesis, full or run"
-        );
-        ExperimentConfig::resolve(p, None)?
+        ExperimentConfig::preset(p, None).ok_or_else(|| {
+            anyhow::anyhow!("unknown preset '{p}', expected one of: {}", PRESETS.join(", "))
+        })?
     } else if let Some(f) = &args.file {
         let text = std::fs::read_to_string(f)
             .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", f.display()))?;
