@@ -65,11 +65,7 @@ impl EsnModule {
         let w_in = draw_input(rng, neurons, inputs);
         let w = draw_recurrent(rng, neurons, connectivity);
         let readout = rng.random_range(0..neurons);
-        let raw_radius = match known_raw_radius {
-            Some(r) => r,
-            None => eigen::spectral_radius(neurons, &w)?,
-        };
-        Ok(Self::assemble(w_in, &w, readout, raw_radius, inputs, spectral_radius, leak))
+        Self::assemble(w_in, &w, readout, known_raw_radius, inputs, spectral_radius, leak)
     }
 
     /// Draws `W`, its mask (p < 1) and the readout unit from `recurrent`, then `W_in` from
@@ -90,24 +86,25 @@ impl EsnModule {
         let w = draw_recurrent(recurrent, neurons, connectivity);
         let readout = recurrent.random_range(0..neurons);
         let w_in = draw_input(input, neurons, inputs);
-        let raw_radius = match known_raw_radius {
-            Some(r) => r,
-            None => eigen::spectral_radius(neurons, &w)?,
-        };
-        Ok(Self::assemble(w_in, &w, readout, raw_radius, inputs, spectral_radius, leak))
+        Self::assemble(w_in, &w, readout, known_raw_radius, inputs, spectral_radius, leak)
     }
 
-    /// Rescales `w` (row-major) by `g / ρ(W)` and stores it transposed.
+    /// Solves for ρ(W) unless it is known, rescales `w` (row-major, N × N) by `g / ρ(W)` and
+    /// stores it transposed.
     fn assemble(
         w_in: Vec<f64>,
         w: &[f64],
         readout: usize,
-        raw_radius: f64,
+        known_raw_radius: Option<f64>,
         inputs: usize,
         spectral_radius: f64,
         leak: f64,
-    ) -> Self {
+    ) -> Result<Self, ReservoirError> {
         let n = w_in.len() / (1 + inputs);
+        let raw_radius = match known_raw_radius {
+            Some(r) => r,
+            None => eigen::spectral_radius(n, w)?,
+        };
         // A nilpotent draw (ρ = 0, only possible when sparse) cannot be rescaled: keep it.
         let scale = if raw_radius > 0.0 { spectral_radius / raw_radius } else { 1.0 };
         let mut w_t = vec![0.0; n * n];
@@ -116,7 +113,7 @@ impl EsnModule {
                 w_t[j * n + i] = w[i * n + j] * scale;
             }
         }
-        Self { neurons: n, inputs, leak, w_t, w_in, readout, raw_radius }
+        Ok(Self { neurons: n, inputs, leak, w_t, w_in, readout, raw_radius })
     }
 
     /// One step of eq. 2.1: `next = (1−α) x + α tanh(W_in [1; u] + W x)`.
