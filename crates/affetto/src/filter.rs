@@ -8,49 +8,9 @@
 //! packets before control starts; here the buffer starts filled with the first packet, which
 //! is the same once `n` packets have arrived and never shows the start-up ramp from 0.
 
-use std::collections::VecDeque;
+pub use purkinje_arm::sensor::MovingAverage;
 
 use crate::protocol::{JointReading, SensoryPacket};
-
-/// affctrllib's `Filter`: a moving average over the last `n_points` samples.
-#[derive(Debug, Clone)]
-pub struct MovingAverage {
-    buffer: VecDeque<f64>,
-    sum: f64,
-    n_points: usize,
-    since_resum: u32,
-}
-
-impl MovingAverage {
-    /// A filter over `n_points` samples (at least 1).
-    pub fn new(n_points: usize) -> Self {
-        Self {
-            buffer: VecDeque::with_capacity(n_points.max(1)),
-            sum: 0.0,
-            n_points: n_points.max(1),
-            since_resum: 0,
-        }
-    }
-
-    /// Adds a sample and returns the current average. The first sample fills the buffer.
-    pub fn update(&mut self, x: f64) -> f64 {
-        if self.buffer.is_empty() {
-            self.buffer.extend(std::iter::repeat_n(x, self.n_points));
-            self.sum = x * self.n_points as f64;
-            return x;
-        }
-        self.buffer.push_back(x);
-        let old = self.buffer.pop_front().unwrap_or(x);
-        self.sum += x - old;
-        // Re-sum now and then so rounding never accumulates over hours of packets.
-        self.since_resum += 1;
-        if self.since_resum >= 1000 || !self.sum.is_finite() {
-            self.since_resum = 0;
-            self.sum = self.buffer.iter().sum();
-        }
-        self.sum / self.n_points as f64
-    }
-}
 
 /// Filtered state of one joint.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
@@ -140,15 +100,6 @@ impl StateEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn moving_average_matches_the_definition() {
-        let mut f = MovingAverage::new(3);
-        assert_eq!(f.update(3.0), 3.0);
-        assert!((f.update(6.0) - 4.0).abs() < 1e-12); // (3 + 3 + 6) / 3
-        assert!((f.update(9.0) - 6.0).abs() < 1e-12); // (3 + 6 + 9) / 3
-        assert!((f.update(0.0) - 5.0).abs() < 1e-12); // (6 + 9 + 0) / 3
-    }
 
     #[test]
     fn dq_of_a_ramp_is_its_slope() {

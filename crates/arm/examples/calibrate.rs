@@ -20,12 +20,12 @@ fn arm_for(seed: u64) -> SimArm {
     p.warmup.friction_gain = env("WF", p.warmup.friction_gain);
     p.sensor_noise_pct = env("SNOISE", p.sensor_noise_pct);
     p.coupling = env("COUP", p.coupling);
-    p.breakaway_s = env("BREAK", p.breakaway_s);
     p.warmup.damping_gain = env("WD", p.warmup.damping_gain);
     p.warmup.warm_travel_pct = env("WT", p.warmup.warm_travel_pct);
     let g = env("GAIN", 1.0);
     let f = env("FRIC", 1.0);
     for j in &mut p.joints {
+        j.breakaway_s = env("BREAK", j.breakaway_s);
         j.drive_gain *= g;
         j.static_friction_kpa *= f;
         j.sliding_friction_kpa *= f;

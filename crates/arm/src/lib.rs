@@ -10,24 +10,29 @@
 //! end of a child-sized 4-DoF arm ([`kinematics`]) is seen by a pinhole camera 1.5 m in front
 //! (1 px ≈ 0.087 cm), with pixel noise, lost detections and a failing depth channel.
 //!
+//! - [`file`]: arm description files (`ARM.toml`), complete and checked, with provenance.
 //! - [`params`]: every parameter, with units and defaults ([`SimArmParams`]).
 //! - [`sim`]: the plant and the [`Robot`](purkinje_core::Robot) implementation.
+//! - [`sensor`]: the 100 Hz sensory stream and the host's moving-average filter.
 //! - [`target`]: the thesis's joint sines, target recording and replay MSE (any robot).
 //! - [`step`]: step responses (`purkinje sim step`).
 //! - [`workspace`]: Algorithm 1's timing over uniform commands, bounding box, redundancy.
 
+pub mod file;
 pub mod kinematics;
 pub mod params;
 pub mod pid;
+pub mod sensor;
 pub mod sim;
 pub mod step;
 pub mod target;
 pub mod workspace;
 
+pub use file::{ArmFile, ArmFileError, Provenance};
 pub use kinematics::BallView;
 pub use params::{
-    ArmGeometry, CameraParams, DepthParams, JointParams, ParamError, SimArmParams, WanderParams,
-    WarmupParams,
+    ArmGeometry, CameraParams, DepthParams, JointParams, ParamError, SensorParams, SimArmParams,
+    WanderParams, WarmupParams,
 };
 pub use pid::{AffettoPid, PidGains};
 pub use sim::SimArm;

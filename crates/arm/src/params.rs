@@ -88,6 +88,26 @@ pub struct JointParams {
     pub passive_stiffness_kpa_per_pct: f64,
     /// Speed limit, in %/s.
     pub max_speed_pct_s: f64,
+    /// Dead time between a valve command and this joint's chambers reacting, in s
+    /// (default 1/30). Transport delay in the tubes and the valve's own response.
+    pub dead_time_s: f64,
+    /// How long the net pressure must exceed static friction before a stuck joint breaks
+    /// loose, in s (default 0.06: pre-sliding creep; it keeps single noisy ticks from
+    /// unsticking a settled joint). 0 breaks loose at the first fine step.
+    pub breakaway_s: f64,
+    /// Pressure change per % of travel from the chambers' volume change, in kPa per %
+    /// (default 0: none). While the joint moves at `v`, `pa` falls and `pb` rises by
+    /// `κ·v·dt`: a slide bleeds off the pressure difference that started it.
+    pub volume_coupling_kpa_per_pct: f64,
+    /// Stribeck speed of the friction, in %/s (default 0: plain Coulomb friction). While
+    /// sliding at `v` the friction is `F_c + (F_s − F_c)·exp(−|v|/v_s)`.
+    pub stribeck_speed_pct_s: f64,
+    /// Position dependence of the friction (default 0): both frictions scale by
+    /// `1 + slope·(q − 50)/50` (at least 0.1).
+    pub friction_slope: f64,
+    /// A constant extra load, in kPa of pressure difference (default 0): an offset of the
+    /// sensors or an elastic element the model has no other term for.
+    pub bias_kpa: f64,
 }
 
 impl JointParams {
@@ -110,6 +130,12 @@ impl JointParams {
             gravity_kpa: r[5],
             passive_stiffness_kpa_per_pct: 0.2,
             max_speed_pct_s: r[6],
+            dead_time_s: 1.0 / 30.0,
+            breakaway_s: 0.06,
+            volume_coupling_kpa_per_pct: 0.0,
+            stribeck_speed_pct_s: 0.0,
+            friction_slope: 0.0,
+            bias_kpa: 0.0,
         }
     }
 }
@@ -279,6 +305,26 @@ impl Default for DepthParams {
     }
 }
 
+/// The sensory stream as Affetto's host sees it: the robot PC samples the potentiometers and
+/// pressure sensors at `rate_hz`, and the host (affctrllib) averages the last
+/// `filter_points` samples before its PID reads them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorParams {
+    /// Sensory packets per second (default 100, Affetto's rate).
+    pub rate_hz: f64,
+    /// Length of the moving average over packets (default 11: in the lab's recordings the
+    /// filtered angle trails the raw one by 49 ms while the elbow moves, which is an 11-point
+    /// average at 100 Hz). 1 disables the filter.
+    pub filter_points: usize,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        Self { rate_hz: 100.0, filter_points: 11 }
+    }
+}
+
 /// All parameters of [`crate::SimArm`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -292,17 +338,13 @@ pub struct SimArmParams {
     /// Fine plant steps per 30 Hz tick (default 40: 1.2 kHz, also 12 steps per 100 Hz
     /// sensor packet). More is more accurate and slower.
     pub substeps_per_tick: u32,
-    /// Dead time between a valve command and the chambers reacting, in s (default 1/30).
-    pub dead_time_s: f64,
     /// Coupling: fraction of a neighbouring joint's pressure difference felt by a joint
     /// (default 0.03).
     pub coupling: f64,
-    /// How long the net pressure must exceed static friction before a stuck joint breaks
-    /// loose, in s (default 0.06: pre-sliding creep; it keeps single noisy ticks from
-    /// unsticking a settled joint). 0 breaks loose at the first fine step.
-    pub breakaway_s: f64,
     /// Potentiometer noise, standard deviation in % (default 0.3).
     pub sensor_noise_pct: f64,
+    /// The robot PC's sensory stream and the host filter the PID reads.
+    pub sensor: SensorParams,
     /// Relative per-robot spread of the joint parameters, drawn once from the seed
     /// (default 0.03). 0 gives the nominal robot.
     pub param_jitter: f64,
@@ -325,10 +367,9 @@ impl Default for SimArmParams {
             pid_gains: AFFETTO_ARM_GAINS,
             stiffness_kpa: AFFETTO_STIFFNESS_KPA,
             substeps_per_tick: 40,
-            dead_time_s: 1.0 / 30.0,
             coupling: 0.03,
-            breakaway_s: 0.06,
             sensor_noise_pct: 0.3,
+            sensor: SensorParams::default(),
             param_jitter: 0.03,
             wander: WanderParams::default(),
             warmup: WarmupParams::default(),
@@ -382,6 +423,17 @@ impl SimArmParams {
             non_negative("joints.gravity_kpa", j.gravity_kpa)?;
             non_negative("joints.passive_stiffness_kpa_per_pct", j.passive_stiffness_kpa_per_pct)?;
             positive("joints.max_speed_pct_s", j.max_speed_pct_s)?;
+            within("joints.dead_time_s", j.dead_time_s, 0.0, 1.0)?;
+            within("joints.breakaway_s", j.breakaway_s, 0.0, 1.0)?;
+            within(
+                "joints.volume_coupling_kpa_per_pct",
+                j.volume_coupling_kpa_per_pct,
+                0.0,
+                100.0,
+            )?;
+            within("joints.stribeck_speed_pct_s", j.stribeck_speed_pct_s, 0.0, 1000.0)?;
+            within("joints.friction_slope", j.friction_slope, -0.9, 0.9)?;
+            within("joints.bias_kpa", j.bias_kpa, -200.0, 200.0)?;
         }
         for g in &self.pid_gains {
             non_negative("pid_gains.kp", g.kp)?;
@@ -392,10 +444,19 @@ impl SimArmParams {
         if self.substeps_per_tick == 0 {
             return Err(ParamError::NoSubsteps { value: 0 });
         }
-        within("dead_time_s", self.dead_time_s, 0.0, 1.0)?;
         within("coupling", self.coupling, 0.0, 0.5)?;
-        within("breakaway_s", self.breakaway_s, 0.0, 1.0)?;
         non_negative("sensor_noise_pct", self.sensor_noise_pct)?;
+        within("sensor.rate_hz", self.sensor.rate_hz, 1.0, 10_000.0)?;
+        let per_sample = 1.0 / (self.sensor.rate_hz * self.plant_dt_s());
+        if per_sample < 1.0 - 1e-9 {
+            return Err(ParamError::OutOfRange {
+                field: "sensor.rate_hz",
+                value: self.sensor.rate_hz,
+                min: 1.0,
+                max: 1.0 / self.plant_dt_s(),
+            });
+        }
+        within("sensor.filter_points", self.sensor.filter_points as f64, 1.0, 1000.0)?;
         within("param_jitter", self.param_jitter, 0.0, 0.5)?;
         within("wander.sigma", self.wander.sigma, 0.0, 2.0)?;
         positive("wander.tau_s", self.wander.tau_s)?;

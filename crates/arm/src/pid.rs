@@ -107,6 +107,12 @@ impl AffettoPid {
     pub fn integral(&self) -> [f64; N_JOINTS] {
         self.integral
     }
+
+    /// Sets the error sums (e.g. to continue a controller that ran before a recording began).
+    /// Non-finite values become 0.
+    pub fn set_integral(&mut self, sums: [f64; N_JOINTS]) {
+        self.integral = sums.map(|v| if v.is_finite() { v } else { 0.0 });
+    }
 }
 
 impl Default for AffettoPid {

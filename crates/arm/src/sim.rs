@@ -3,14 +3,15 @@
 //! # The plant (per joint i, on a fixed fine step `dt = 1/(30·substeps_per_tick)` s)
 //!
 //! ```text
-//! valves (ca, cb) ──dead time──> (ca', cb')
-//! pa += (ca' − pa)·dt/τ,   pb += (cb' − pb)·dt/τ                         first-order lag
+//! valves (ca, cb) ──dead time T_d(i)──> (ca', cb')
+//! pa += (ca' − pa)·dt/τ − κ·v·dt,   pb += (cb' − pb)·dt/τ + κ·v·dt      lag + volume change
 //! net = (pa − pb) + c·Σ_neighbours (pa_j − pb_j)                          coupling
 //!       − k_s·(pa + pb)/800·(q − 50)                                      passive stiffness
-//!       − gravity(q)                                                      posture-dependent load
-//! stuck:    stays stuck (v = 0) until |net| > F_s·(1 + w_f·cold) for longer than the
-//!           breakaway time
-//! sliding:  v ← (v + g·w(t)·(net − sign(v)·F_c·(1 + w_f·cold))·dt) / (1 + b·(1 + w_b·cold)·dt)
+//!       − gravity(q) + bias                                               load
+//! s   = (1 + w_f·cold)·max(0.1, 1 + m·(q − 50)/50)                        friction scale
+//! stuck:    stays stuck (v = 0) until |net| > F_s·s for longer than the breakaway time
+//! sliding:  F(v) = F_c + (F_s − F_c)·exp(−|v|/v_s)     (Stribeck; F_c alone when v_s = 0)
+//!           v ← (v + g·w(t)·(net − sign(v)·F(v)·s)·dt) / (1 + b·(1 + w_b·cold)·dt)
 //!           sticks again when v crosses zero; |v| ≤ v_max; q ∈ [0, 100]
 //! ```
 //!
@@ -20,24 +21,32 @@
 //! `w(t) = max(0.2, 1 + σ·OU(t))` is the slowly wandering sliding gain (loop-to-loop
 //! variability acting only while a joint slides); `cold ∈ [0, 1]` grows at rest
 //! (`d cold/dt = (1 − cold)/τ_cool`) and decays with travel (`× exp(−|dq|/D_warm)`): the
-//! warm-up effect.
+//! warm-up effect. The volume term κ, the Stribeck speed `v_s`, the friction slope `m` and
+//! the bias come from fitting J4 to recordings of a real Affetto's elbow
+//! (`purkinje sim fit`); joints without recordings keep κ = v_s = m = bias = 0.
 //!
 //! # One tick ([`Robot::step`])
 //!
 //! The command is clamped to 5–95 %, Affetto's PID ([`AffettoPid`]) turns it into valve
-//! commands from the last potentiometer reading (dq by finite difference of the readings,
-//! dq_des = 0), the plant advances by `substeps_per_tick` fine steps, and the tick ends with a
-//! new potentiometer reading and a camera frame.
+//! commands from what the host sees ([`crate::sensor`]): the moving average of the 100 Hz
+//! potentiometer samples for the error and the raw velocity for the derivative (dq_des = 0
+//! unless [`Robot::step_tracking`] gives one), as affctrllib does. The plant advances by
+//! `substeps_per_tick` fine steps while the sensors sample, and the tick ends with the filtered
+//! angles and a camera frame.
 
 use purkinje_core::seed::{ChaCha8Rng, derive_seed, rng};
 use purkinje_core::units::TICK_S;
-use purkinje_core::{Joints, N_JOINTS, Observation, Pixel, Robot, RobotError};
+use purkinje_core::{JointTelemetry, Joints, N_JOINTS, Observation, Pixel, Robot, RobotError};
 use rand::RngExt as _;
 use rand_distr::StandardNormal;
 
 use crate::kinematics::{self, BallView};
 use crate::params::{JointParams, ParamError, SimArmParams};
 use crate::pid::{AffettoPid, VALVE_MAX_KPA, VALVE_MIN_KPA};
+use crate::sensor::MovingAverage;
+
+/// Affetto's joint indices of the arm's J1–J4.
+pub const AFFETTO_ARM_INDICES: [usize; N_JOINTS] = [2, 3, 4, 5];
 
 /// Pressure sum at which the passive stiffness is nominal, in kPa.
 const NOMINAL_PRESSURE_SUM_KPA: f64 = 800.0;
@@ -57,11 +66,13 @@ pub struct SimArm {
     v: [f64; N_JOINTS],
     stuck: [bool; N_JOINTS],
     breakaway: [u32; N_JOINTS],
-    breakaway_steps: u32,
+    breakaway_steps: [u32; N_JOINTS],
     pressures: [[f64; 2]; N_JOINTS],
-    delay: Vec<[[f64; 2]; N_JOINTS]>,
-    delay_idx: usize,
+    /// Per joint, the valve commands in flight (a ring of `dead_time / dt` fine steps).
+    delay: [Vec<[f64; 2]>; N_JOINTS],
+    delay_idx: [usize; N_JOINTS],
     last_valves: [[f64; 2]; N_JOINTS],
+    sensors: Sensors,
     gravity: [f64; N_JOINTS],
     wander: [f64; N_JOINTS],
     wander_rho: f64,
@@ -69,12 +80,70 @@ pub struct SimArm {
     substeps_done: u64,
     tick: u64,
     last_command: Joints,
-    last_sensed: Joints,
-    prev_sensed: Joints,
     rng_sensor: ChaCha8Rng,
     rng_camera: ChaCha8Rng,
     rng_depth: ChaCha8Rng,
     rng_wander: ChaCha8Rng,
+}
+
+/// The host's view of the sensory stream (see [`crate::sensor`]): the last raw sample and the
+/// moving averages of q, pa and pb per joint, with dq from consecutive filtered angles.
+#[derive(Debug, Clone)]
+struct Sensors {
+    /// Fine steps between two samples.
+    every: u64,
+    rate_hz: f64,
+    filters: [[MovingAverage; 3]; N_JOINTS],
+    raw_q: [f64; N_JOINTS],
+    raw_dq: [f64; N_JOINTS],
+    raw_p: [[f64; 2]; N_JOINTS],
+    q: [f64; N_JOINTS],
+    dq: [f64; N_JOINTS],
+    p: [[f64; 2]; N_JOINTS],
+}
+
+impl Sensors {
+    fn new(params: &SimArmParams, q: [f64; N_JOINTS], p: [[f64; 2]; N_JOINTS]) -> Self {
+        let n = params.sensor.filter_points;
+        let every = (1.0 / (params.sensor.rate_hz * params.plant_dt_s())).round().max(1.0);
+        let mut s = Self {
+            every: every as u64,
+            rate_hz: params.sensor.rate_hz,
+            filters: std::array::from_fn(|_| std::array::from_fn(|_| MovingAverage::new(n))),
+            raw_q: q,
+            raw_dq: [0.0; N_JOINTS],
+            raw_p: p,
+            q,
+            dq: [0.0; N_JOINTS],
+            p,
+        };
+        s.reset(q, p);
+        s
+    }
+
+    /// At rest at `q` with pressures `p`: every filter full of the same value.
+    fn reset(&mut self, q: [f64; N_JOINTS], p: [[f64; 2]; N_JOINTS]) {
+        for i in 0..N_JOINTS {
+            self.filters[i][0].fill(q[i]);
+            self.filters[i][1].fill(p[i][0]);
+            self.filters[i][2].fill(p[i][1]);
+        }
+        (self.raw_q, self.q, self.raw_p, self.p) = (q, q, p, p);
+        self.raw_dq = [0.0; N_JOINTS];
+        self.dq = [0.0; N_JOINTS];
+    }
+
+    fn sample(&mut self, raw_q: [f64; N_JOINTS], raw_p: [[f64; 2]; N_JOINTS]) {
+        for i in 0..N_JOINTS {
+            let f = &mut self.filters[i];
+            self.raw_dq[i] = (raw_q[i] - self.raw_q[i]) * self.rate_hz;
+            let q = f[0].update(raw_q[i]);
+            self.dq[i] = (q - self.q[i]) * self.rate_hz;
+            self.q[i] = q;
+            self.p[i] = [f[1].update(raw_p[i][0]), f[2].update(raw_p[i][1])];
+        }
+        (self.raw_q, self.raw_p) = (raw_q, raw_p);
+    }
 }
 
 fn normal(rng: &mut ChaCha8Rng) -> f64 {
@@ -101,7 +170,8 @@ impl SimArm {
         }
         let dt = params.plant_dt_s();
         let neutral = [[params.stiffness_kpa; 2]; N_JOINTS];
-        let delay_len = (params.dead_time_s / dt).round() as usize;
+        let delay =
+            joints.map(|j| vec![[params.stiffness_kpa; 2]; (j.dead_time_s / dt).round() as usize]);
         let home = Joints::home();
         Ok(SimArm {
             pid: AffettoPid::new(params.pid_gains, params.stiffness_kpa),
@@ -111,11 +181,12 @@ impl SimArm {
             v: [0.0; N_JOINTS],
             stuck: [true; N_JOINTS],
             breakaway: [0; N_JOINTS],
-            breakaway_steps: (params.breakaway_s / dt).round() as u32,
+            breakaway_steps: joints.map(|j| (j.breakaway_s / dt).round() as u32),
             pressures: neutral,
-            delay: vec![neutral; delay_len],
-            delay_idx: 0,
+            delay,
+            delay_idx: [0; N_JOINTS],
             last_valves: neutral,
+            sensors: Sensors::new(&params, home.0, neutral),
             gravity: [0.0; N_JOINTS],
             wander: [0.0; N_JOINTS],
             wander_rho: (-TICK_S / params.wander.tau_s).exp(),
@@ -123,8 +194,6 @@ impl SimArm {
             substeps_done: 0,
             tick: 0,
             last_command: home,
-            last_sensed: home,
-            prev_sensed: home,
             rng_sensor: rng(derive_seed(seed, "sim.sensor", 0)),
             rng_camera: rng(derive_seed(seed, "sim.camera", 0)),
             rng_depth: rng(derive_seed(seed, "sim.depth", 0)),
@@ -190,6 +259,70 @@ impl SimArm {
     /// Affetto's PID as the arm runs it (e.g. to inspect or reset its error sums).
     pub fn pid_mut(&mut self) -> &mut AffettoPid {
         &mut self.pid
+    }
+
+    /// The valve commands `[ca, cb]` (kPa) Affetto's PID gives now for the targets `q_des`
+    /// and desired velocity `velocity_pct_s`, from the host's view of the sensors (filtered
+    /// angles, raw velocity); the PID's error sums advance. The targets are used as given:
+    /// [`Robot::step`] clamps commands to 5–95 % before they get here, a replay of a recording
+    /// does not.
+    pub fn pid_valves(&mut self, q_des: &Joints, velocity_pct_s: &Joints) -> [[f64; 2]; N_JOINTS] {
+        let (q, dq) = (Joints(self.sensors.q), Joints(self.sensors.raw_dq));
+        self.pid.update(q_des, velocity_pct_s, &q, &dq)
+    }
+
+    /// The filtered joint angles the PID reads (moving average of the sampled
+    /// potentiometers), in %.
+    pub fn filtered_joints_pct(&self) -> Joints {
+        Joints(self.sensors.q)
+    }
+
+    /// Raw and filtered sensors and the last valve commands of J1–J4, labelled with Affetto's
+    /// joint indices 2–5.
+    pub fn joint_telemetry(&self) -> [JointTelemetry; N_JOINTS] {
+        let s = &self.sensors;
+        std::array::from_fn(|i| JointTelemetry {
+            index: AFFETTO_ARM_INDICES[i],
+            raw_q_pct: s.raw_q[i],
+            raw_dq_pct_s: s.raw_dq[i],
+            raw_pa_kpa: s.raw_p[i][0],
+            raw_pb_kpa: s.raw_p[i][1],
+            q_pct: s.q[i],
+            dq_pct_s: s.dq[i],
+            pa_kpa: s.p[i][0],
+            pb_kpa: s.p[i][1],
+            ca_kpa: self.last_valves[i][0],
+            cb_kpa: self.last_valves[i][1],
+        })
+    }
+
+    /// Puts the arm at rest in a given state, as a recording starts: angles `q` (%, clipped
+    /// to 0–100), chamber pressures `pressures` (`[pa, pb]` kPa per joint), and the valve
+    /// commands `valves` in flight through the dead time and last sent. Joints are stuck, the
+    /// filters full of the new values, the PID's error sums zero.
+    pub fn set_state(
+        &mut self,
+        q: Joints,
+        pressures: [[f64; 2]; N_JOINTS],
+        valves: [[f64; 2]; N_JOINTS],
+    ) {
+        let clip = |v: f64, lo: f64, hi: f64, fallback: f64| {
+            if v.is_finite() { v.clamp(lo, hi) } else { fallback }
+        };
+        let stiffness = self.params.stiffness_kpa;
+        for i in 0..N_JOINTS {
+            self.q[i] = clip(q[i], 0.0, 100.0, self.q[i]);
+            self.v[i] = 0.0;
+            self.stuck[i] = true;
+            self.breakaway[i] = 0;
+            self.pressures[i] =
+                pressures[i].map(|p| clip(p, VALVE_MIN_KPA, VALVE_MAX_KPA, stiffness));
+            let v = valves[i].map(|p| clip(p, VALVE_MIN_KPA, VALVE_MAX_KPA, stiffness));
+            self.delay[i].fill(v);
+            self.last_valves[i] = v;
+        }
+        self.sensors.reset(self.q, self.pressures);
+        self.pid = AffettoPid::new(self.params.pid_gains, stiffness);
     }
 
     /// A potentiometer reading: the true angles plus Gaussian noise, clipped to 0–100 %.
@@ -268,6 +401,10 @@ impl SimArm {
             if self.substeps_done.is_multiple_of(per_tick) {
                 self.update_wander();
             }
+            if self.substeps_done.is_multiple_of(self.sensors.every) {
+                let raw = self.sense_joints_pct();
+                self.sensors.sample(raw.0, self.pressures);
+            }
         }
     }
 
@@ -281,20 +418,23 @@ impl SimArm {
 
     fn fine_step(&mut self, valves: [[f64; 2]; N_JOINTS]) {
         let dt = self.dt;
-        let applied = if self.delay.is_empty() {
-            valves
-        } else {
-            let out = self.delay[self.delay_idx];
-            self.delay[self.delay_idx] = valves;
-            self.delay_idx = (self.delay_idx + 1) % self.delay.len();
-            out
-        };
+        let mut applied = valves;
+        for (i, slot) in applied.iter_mut().enumerate() {
+            let ring = &mut self.delay[i];
+            if !ring.is_empty() {
+                let k = self.delay_idx[i];
+                *slot = std::mem::replace(&mut ring[k], valves[i]);
+                self.delay_idx[i] = (k + 1) % ring.len();
+            }
+        }
         let mut dp = [0.0; N_JOINTS];
         for i in 0..N_JOINTS {
-            let k = (dt / self.joints[i].pressure_tau_s).min(1.0);
+            let jp = &self.joints[i];
+            let k = (dt / jp.pressure_tau_s).min(1.0);
+            let bleed = jp.volume_coupling_kpa_per_pct * self.v[i] * dt;
             let p = &mut self.pressures[i];
-            p[0] += (applied[i][0] - p[0]) * k;
-            p[1] += (applied[i][1] - p[1]) * k;
+            p[0] = (p[0] + (applied[i][0] - p[0]) * k - bleed).max(0.0);
+            p[1] = (p[1] + (applied[i][1] - p[1]) * k + bleed).max(0.0);
             dp[i] = p[0] - p[1];
         }
         if self.substeps_done.is_multiple_of(GRAVITY_EVERY) {
@@ -313,16 +453,18 @@ impl SimArm {
             let net = dp[i] + coupling * neighbours
                 - jp.passive_stiffness_kpa_per_pct * sum / NOMINAL_PRESSURE_SUM_KPA
                     * (self.q[i] - 50.0)
-                - gravity[i];
+                - gravity[i]
+                + jp.bias_kpa;
             let cold = self.cold[i];
-            let friction_scale = 1.0 + warm.friction_gain * cold;
+            let friction_scale = (1.0 + warm.friction_gain * cold)
+                * (1.0 + jp.friction_slope * (self.q[i] - 50.0) / 50.0).max(0.1);
             if self.stuck[i] {
                 if net.abs() > jp.static_friction_kpa * friction_scale {
                     self.breakaway[i] += 1;
                 } else {
                     self.breakaway[i] = 0;
                 }
-                if self.breakaway[i] > self.breakaway_steps {
+                if self.breakaway[i] > self.breakaway_steps[i] {
                     self.stuck[i] = false;
                     self.breakaway[i] = 0;
                 } else {
@@ -335,7 +477,13 @@ impl SimArm {
             let dir = if v != 0.0 { v.signum() } else { net.signum() };
             let gain = jp.drive_gain * (1.0 + sigma * self.wander[i]).max(0.2);
             let damping = jp.damping_per_s * (1.0 + warm.damping_gain * cold);
-            let force = net - dir * jp.sliding_friction_kpa * friction_scale;
+            let sliding = if jp.stribeck_speed_pct_s > 0.0 {
+                let fade = (-v.abs() / jp.stribeck_speed_pct_s).exp();
+                jp.sliding_friction_kpa + (jp.static_friction_kpa - jp.sliding_friction_kpa) * fade
+            } else {
+                jp.sliding_friction_kpa
+            };
+            let force = net - dir * sliding * friction_scale;
             let mut v_new = (v + gain * force * dt) / (1.0 + damping * dt);
             if v_new * dir <= 0.0 {
                 // velocity reversed or vanished: friction holds the joint
@@ -377,20 +525,28 @@ impl SimArm {
 
 impl Robot for SimArm {
     fn step(&mut self, command: Joints) -> Result<Observation, RobotError> {
+        self.step_tracking(command, Joints::splat(0.0))
+    }
+
+    /// One tick as Affetto's host runs it: the PID reads the filtered angles and their
+    /// velocity (see [`crate::sensor`]), the plant advances one tick while the sensors sample
+    /// at their rate, and the observation carries the filtered angles.
+    fn step_tracking(
+        &mut self,
+        command: Joints,
+        velocity_pct_s: Joints,
+    ) -> Result<Observation, RobotError> {
         let cmd = command.clamped_command();
-        let q = self.last_sensed;
-        let mut dq = Joints::splat(0.0);
-        for i in 0..N_JOINTS {
-            dq[i] = (q[i] - self.prev_sensed[i]) / TICK_S;
-        }
-        let valves = self.pid.update(&cmd, &Joints::splat(0.0), &q, &dq);
+        let valves = self.pid_valves(&cmd, &velocity_pct_s);
         self.advance_with_valves(valves, self.params.substeps_per_tick);
-        self.prev_sensed = self.last_sensed;
-        self.last_sensed = self.sense_joints_pct();
         let (pixel, depth_mm) = self.observe_camera();
         self.tick += 1;
         self.last_command = cmd;
-        Ok(Observation { tick: self.tick, joints_pct: self.last_sensed, pixel, depth_mm })
+        Ok(Observation { tick: self.tick, joints_pct: self.filtered_joints_pct(), pixel, depth_mm })
+    }
+
+    fn telemetry(&self) -> Option<Vec<JointTelemetry>> {
+        Some(self.joint_telemetry().to_vec())
     }
 
     fn tick(&self) -> u64 {

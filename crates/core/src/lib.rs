@@ -23,4 +23,6 @@ mod matrix;
 
 pub use joints::{JOINT_NAMES, Joints, N_JOINTS, Pixel};
 pub use matrix::Matrix;
-pub use robot::{HoldReading, HoldTiming, Observation, Robot, RobotError, hold_and_read};
+pub use robot::{
+    HoldReading, HoldTiming, JointTelemetry, Observation, Robot, RobotError, hold_and_read,
+};

@@ -62,6 +62,35 @@ pub enum RobotError {
     },
 }
 
+/// What a robot's controller sees of one joint at the end of a tick: the raw sensor values,
+/// the filtered ones its PID used, and the valve commands it sent (Affetto's lab logs record
+/// exactly these, see `purkinje affetto record`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct JointTelemetry {
+    /// Affetto's joint index (0–12; the arm's J1–J4 are 2–5).
+    pub index: usize,
+    /// Raw joint angle, %.
+    pub raw_q_pct: f64,
+    /// Raw angular velocity, %/s.
+    pub raw_dq_pct_s: f64,
+    /// Raw pressure of chamber a, kPa.
+    pub raw_pa_kpa: f64,
+    /// Raw pressure of chamber b, kPa.
+    pub raw_pb_kpa: f64,
+    /// Filtered joint angle (what the PID used), %.
+    pub q_pct: f64,
+    /// Filtered angular velocity, %/s.
+    pub dq_pct_s: f64,
+    /// Filtered pressure of chamber a, kPa.
+    pub pa_kpa: f64,
+    /// Filtered pressure of chamber b, kPa.
+    pub pb_kpa: f64,
+    /// Valve command of chamber a, kPa (0–600).
+    pub ca_kpa: f64,
+    /// Valve command of chamber b, kPa (0–600).
+    pub cb_kpa: f64,
+}
+
 /// A robot arm with four joints and a camera watching its end-effector.
 ///
 /// One [`step`](Robot::step) is one 30 Hz tick. `rest`, `home` and `reset` have default
@@ -79,6 +108,25 @@ pub trait Robot {
 
     /// A short name for logs and results ("sim", "affetto").
     fn name(&self) -> &str;
+
+    /// Like [`step`](Robot::step), with the desired velocity `velocity_pct_s` (%/s per joint)
+    /// for the PID's derivative term (`kD·(dq_des − dq)`); `step` uses zero. Robots without a
+    /// velocity input ignore it (the default).
+    fn step_tracking(
+        &mut self,
+        command: Joints,
+        velocity_pct_s: Joints,
+    ) -> Result<Observation, RobotError> {
+        let _ = velocity_pct_s;
+        self.step(command)
+    }
+
+    /// The controller's view of every joint it reports (raw and filtered sensors, valve
+    /// commands) at the end of the last tick, or `None` when the robot cannot tell (the
+    /// default).
+    fn telemetry(&self) -> Option<Vec<JointTelemetry>> {
+        None
+    }
 
     /// Holds the last command for `ticks` ticks (a rest under the robot's PID) and returns the
     /// last observation.
@@ -166,6 +214,16 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
     fn name(&self) -> &str {
         (**self).name()
+    }
+    fn step_tracking(
+        &mut self,
+        command: Joints,
+        velocity_pct_s: Joints,
+    ) -> Result<Observation, RobotError> {
+        (**self).step_tracking(command, velocity_pct_s)
+    }
+    fn telemetry(&self) -> Option<Vec<JointTelemetry>> {
+        (**self).telemetry()
     }
     fn rest(&mut self, ticks: u64) -> Result<Observation, RobotError> {
         (**self).rest(ticks)

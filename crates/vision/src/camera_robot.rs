@@ -113,6 +113,19 @@ impl<R: Robot + BallSource> Robot for CameraRobot<R> {
         Ok(self.observe(obs))
     }
 
+    fn step_tracking(
+        &mut self,
+        command: Joints,
+        velocity_pct_s: Joints,
+    ) -> Result<Observation, RobotError> {
+        let obs = self.inner.step_tracking(command, velocity_pct_s)?;
+        Ok(self.observe(obs))
+    }
+
+    fn telemetry(&self) -> Option<Vec<purkinje_core::JointTelemetry>> {
+        self.inner.telemetry()
+    }
+
     fn tick(&self) -> u64 {
         self.inner.tick()
     }

@@ -15,12 +15,23 @@ pub struct Args {
     /// Print a preset: thesis, full, variants or run.
     #[arg(long, conflicts_with = "file")]
     pub preset: Option<String>,
+    /// Print the default arm description (an `ARM.toml` for `--arm`, every parameter).
+    #[arg(long, conflicts_with_all = ["default", "preset", "file"])]
+    pub arm: bool,
     /// Check a config file and print it with every default filled in.
     pub file: Option<PathBuf>,
 }
 
 /// Runs `purkinje config`.
 pub fn run(args: Args, out: &Output) -> anyhow::Result<()> {
+    if args.arm {
+        let file = purkinje_arm::ArmFile::default_arm();
+        if out.json {
+            return out.json(&file);
+        }
+        print!("{}", file.to_toml_string()?);
+        return Ok(());
+    }
     let cfg = if let Some(p) = &args.preset {
         ExperimentConfig::preset(p, None).ok_or_else(|| {
             anyhow::anyhow!("unknown preset '{p}', expected one of: {}", PRESETS.join(", "))

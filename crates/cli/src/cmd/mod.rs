@@ -2,6 +2,7 @@
 //! library.
 
 pub mod affetto;
+pub mod arm_args;
 pub mod babble;
 pub mod config;
 pub mod experiment;

@@ -1,17 +1,24 @@
-//! `purkinje sim step|sines|workspace`: exercise the simulated Affetto arm.
+//! `purkinje sim step|sines|workspace|replay|fit`: exercise the simulated Affetto arm, and hold
+//! it against recordings of a real one.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
-use purkinje_arm::SimArm;
+use purkinje_arm::sim::AFFETTO_ARM_INDICES;
 use purkinje_arm::step::{StepConfig, step_response};
 use purkinje_arm::target::{Closing, TargetConfig, record_target, replay_mse};
 use purkinje_arm::workspace::{Extent, sample_workspace};
+use purkinje_arm::{ArmFile, Provenance, SimArmParams};
 use purkinje_core::io::Table;
 use purkinje_core::units::seconds_to_ticks;
 use purkinje_core::{HoldTiming, Robot};
+use purkinje_report::PlotSize;
+use purkinje_report::plot::{BandSeries, LinePlot, line_bands};
+use purkinje_sysid::fit::{FitOptions, FittedValue, Fold};
+use purkinje_sysid::{self as sysid, MotionLog, Replay, ReplayMode, ReplayOptions, ReplayReport};
 use serde::Serialize;
 
+use crate::cmd::arm_args::ArmArg;
 use crate::output::Output;
 
 /// Subcommands of `purkinje sim`.
@@ -28,6 +35,16 @@ pub enum SimCommand {
     /// Babble uniform 5–95 % commands with Algorithm 1's timing and report the bounding box
     /// of the seen end-effector pixels (px and cm).
     Workspace(WorkspaceArgs),
+    /// Replay recordings of a real Affetto (the lab's motion-log CSV) through the simulated
+    /// arm and report how well it predicts them: the simulated vs the logged angle of the
+    /// moving joint (RMSE, % of range), both joints' lag behind the desired trajectory and
+    /// tracking error, and the chamber-pressure error (kPa).
+    Replay(ReplayArgs),
+    /// Fit one joint's plant (dead time, pressure lag, volume coupling, friction, gravity,
+    /// stiffness, sliding speed, …) to recordings by minimising the closed-loop replay error
+    /// (CMA-ES, multi-start, deterministic for --seed), print the error before and after, and
+    /// with --holdout K the error on every K logs left out of the fit.
+    Fit(FitArgs),
 }
 
 /// Arguments of `purkinje sim step`.
@@ -48,6 +65,8 @@ pub struct StepArgs {
     /// Seed of the simulated robot.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub arm: ArmArg,
     /// Write the trace (one row per 30 Hz tick) to this CSV file.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -72,6 +91,8 @@ pub struct SinesArgs {
     /// Seed of the simulated robot.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub arm: ArmArg,
 }
 
 /// `--closing` values.
@@ -94,6 +115,72 @@ pub struct WorkspaceArgs {
     /// Seed of the simulated robot and of the commands.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub arm: ArmArg,
+}
+
+/// Arguments of `purkinje sim replay`.
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// Motion logs (the lab's CSV format), one or more.
+    #[arg(long = "log", value_name = "FILE", num_args = 1.., required = true)]
+    pub logs: Vec<PathBuf>,
+    #[command(flatten)]
+    pub arm: ArmArg,
+    /// closed: Affetto's PID on the simulated sensors towards the logged qdes; open: the
+    /// logged valve codes as they are.
+    #[arg(long, value_enum, default_value_t = ModeArg::Closed)]
+    pub mode: ModeArg,
+    /// Affetto joint index to compare (default: the joint whose qdes moves most).
+    #[arg(long, value_name = "INDEX")]
+    pub joint: Option<usize>,
+    /// Seed of the simulated arm's noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Write, per log, a CSV (t, qdes, real q, simulated q, pressures) and a plot (PNG, SVG).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// `--mode` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModeArg {
+    /// Affetto's PID on the simulated sensors.
+    Closed,
+    /// The logged valve codes.
+    Open,
+}
+
+/// Arguments of `purkinje sim fit`.
+#[derive(Debug, clap::Args)]
+pub struct FitArgs {
+    /// Motion logs to fit (the lab's CSV format).
+    #[arg(long = "log", value_name = "FILE", num_args = 1.., required = true)]
+    pub logs: Vec<PathBuf>,
+    /// Joint to fit, 1-4 (J4 = the elbow, Affetto index 5).
+    #[arg(long, default_value_t = 4)]
+    pub joint: usize,
+    /// Starting arm (default: the built-in one). Only the joint's plant is fitted.
+    #[command(flatten)]
+    pub arm: ArmArg,
+    /// Also cross-validate: for every choice of K logs, fit on the others and replay the K.
+    #[arg(long, value_name = "K")]
+    pub holdout: Option<usize>,
+    /// Write the fitted arm (a complete arm description) here.
+    #[arg(long, value_name = "ARM.toml")]
+    pub out: Option<PathBuf>,
+    /// Seed of the starts and of CMA-ES.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// CMA-ES starts (the starting arm, then random points).
+    #[arg(long, default_value_t = 4)]
+    pub starts: usize,
+    /// Generations per start.
+    #[arg(long, default_value_t = 150)]
+    pub generations: usize,
+    /// Weight of the pressure error (kPa) against the angle error (%).
+    #[arg(long, default_value_t = 0.1)]
+    pub pressure_weight: f64,
 }
 
 /// Runs `purkinje sim ...`.
@@ -102,6 +189,8 @@ pub fn run(command: SimCommand, out: &Output) -> anyhow::Result<()> {
         SimCommand::Step(a) => step(a, out),
         SimCommand::Sines(a) => sines(a, out),
         SimCommand::Workspace(a) => workspace(a, out),
+        SimCommand::Replay(a) => replay(a, out),
+        SimCommand::Fit(a) => fit(a, out),
     }
 }
 
@@ -127,7 +216,7 @@ fn step(a: StepArgs, out: &Output) -> anyhow::Result<()> {
         ..StepConfig::default()
     };
     config.validate().context("invalid step")?;
-    let mut arm = SimArm::default_with_seed(a.seed);
+    let mut arm = a.arm.build(a.seed)?;
     let r = step_response(&mut arm, &config)?;
     if let Some(path) = &a.out {
         let mut table = Table::new([
@@ -211,7 +300,7 @@ fn sines(a: SinesArgs, out: &Output) -> anyhow::Result<()> {
         },
         ..TargetConfig::default()
     };
-    let mut arm = SimArm::default_with_seed(a.seed);
+    let mut arm = a.arm.build(a.seed)?;
     arm.home(150)?;
     out.info(format!("recording the target ({} loops)", a.loops));
     let target = record_target(&mut arm, &config)?;
@@ -258,7 +347,7 @@ struct WorkspaceSummary {
 
 fn workspace(a: WorkspaceArgs, out: &Output) -> anyhow::Result<()> {
     anyhow::ensure!(a.points >= 1, "--points must be at least 1, got {}", a.points);
-    let mut arm = SimArm::default_with_seed(a.seed);
+    let mut arm = a.arm.build(a.seed)?;
     out.info(format!("babbling {} postures (Algorithm 1 timing)", a.points));
     let samples = sample_workspace(&mut arm, a.points, &HoldTiming::default(), a.seed)?;
     let extent = Extent::of(samples.iter().filter_map(|s| s.pixel))
@@ -285,5 +374,334 @@ fn workspace(a: WorkspaceArgs, out: &Output) -> anyhow::Result<()> {
         summary.width_cm,
         summary.height_cm
     ));
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct ReplaySummary {
+    files: Vec<ReplayReport>,
+    mean_sim_vs_real_rmse_pct: f64,
+    mean_real_tracking_rmse_pct: f64,
+    mean_sim_tracking_rmse_pct: f64,
+    mean_pressure_rmse_kpa: Option<f64>,
+    arm: String,
+    seed: u64,
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+fn read_logs(paths: &[PathBuf]) -> anyhow::Result<Vec<MotionLog>> {
+    paths.iter().map(|p| Ok(MotionLog::read(p)?)).collect()
+}
+
+fn arm_name(arm: &ArmArg) -> String {
+    arm.arm.as_ref().map_or_else(|| "default".to_string(), |p| p.display().to_string())
+}
+
+fn replay(a: ReplayArgs, out: &Output) -> anyhow::Result<()> {
+    let params = a.arm.params()?;
+    let logs = read_logs(&a.logs)?;
+    let options = ReplayOptions {
+        mode: match a.mode {
+            ModeArg::Closed => ReplayMode::Closed,
+            ModeArg::Open => ReplayMode::Open,
+        },
+        joint: a.joint,
+        seed: a.seed,
+    };
+    let mut reports = Vec::with_capacity(logs.len());
+    for log in &logs {
+        let r = sysid::replay(log, &params, &options)?;
+        if let Some(dir) = &a.out {
+            write_replay(dir, log, &r)?;
+        }
+        reports.push(r.report);
+    }
+    let pressures: Vec<f64> = reports.iter().filter_map(|r| r.pressure_rmse_kpa).collect();
+    let summary = ReplaySummary {
+        mean_sim_vs_real_rmse_pct: mean(reports.iter().map(|r| r.sim_vs_real_rmse_pct)),
+        mean_real_tracking_rmse_pct: mean(reports.iter().map(|r| r.real_tracking_rmse_pct)),
+        mean_sim_tracking_rmse_pct: mean(reports.iter().map(|r| r.sim_tracking_rmse_pct)),
+        mean_pressure_rmse_kpa: (!pressures.is_empty()).then(|| mean(pressures.into_iter())),
+        files: reports,
+        arm: arm_name(&a.arm),
+        seed: a.seed,
+    };
+    if let Some(dir) = &a.out {
+        out.info(format!("per-log CSVs and plots written to {}", dir.display()));
+    }
+    if out.json {
+        return out.json(&summary);
+    }
+    out.text(format!(
+        "{:<28} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9}",
+        "log", "sim-real", "real lag", "sim lag", "real track", "sim track", "pressure"
+    ));
+    let kpa = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |p| format!("{p:.1} kPa"));
+    for r in &summary.files {
+        let name =
+            Path::new(&r.file).file_name().map_or(r.file.clone(), |n| n.to_string_lossy().into());
+        out.text(format!(
+            "{:<28} {:>8.2}% {:>9} {:>9} {:>9.2}% {:>9.2}% {:>9}",
+            name,
+            r.sim_vs_real_rmse_pct,
+            r.real_lag_ticks,
+            r.sim_lag_ticks,
+            r.real_tracking_rmse_pct,
+            r.sim_tracking_rmse_pct,
+            kpa(r.pressure_rmse_kpa)
+        ));
+    }
+    out.text(format!(
+        "{:<28} {:>8.2}% {:>9} {:>9} {:>9.2}% {:>9.2}% {:>9}",
+        "mean",
+        summary.mean_sim_vs_real_rmse_pct,
+        "",
+        "",
+        summary.mean_real_tracking_rmse_pct,
+        summary.mean_sim_tracking_rmse_pct,
+        kpa(summary.mean_pressure_rmse_kpa)
+    ));
+    Ok(())
+}
+
+/// `DIR/<log stem>.replay.csv` and `DIR/<log stem>.replay.{png,svg}`.
+fn write_replay(dir: &Path, log: &MotionLog, r: &Replay) -> anyhow::Result<()> {
+    let stem = log.path.file_stem().map_or("log".into(), |s| s.to_string_lossy().into_owned());
+    let t = &r.trace;
+    let mut table = Table::new([
+        "t_s",
+        "qdes_pct",
+        "real_q_pct",
+        "sim_q_pct",
+        "real_pa_kpa",
+        "real_pb_kpa",
+        "sim_pa_kpa",
+        "sim_pb_kpa",
+    ]);
+    for i in 0..t.t_s.len() {
+        table.rows.push(vec![
+            t.t_s[i],
+            t.qdes_pct[i],
+            t.real_q_pct[i],
+            t.sim_q_pct[i],
+            t.real_p_kpa[i][0],
+            t.real_p_kpa[i][1],
+            t.sim_p_kpa[i][0],
+            t.sim_p_kpa[i][1],
+        ]);
+    }
+    let csv = dir.join(format!("{stem}.replay.csv"));
+    table.write_csv(&csv).with_context(|| format!("writing {}", csv.display()))?;
+    let line = |name: &str, y: &[f64], dashed: bool| BandSeries {
+        name: name.into(),
+        x: t.t_s.clone(),
+        mean: y.to_vec(),
+        std: Vec::new(),
+        dashed,
+    };
+    let plot = LinePlot {
+        title: format!(
+            "{stem}: joint {} ({:?} loop), sim vs real RMSE {:.2} %",
+            r.report.joint, r.report.mode, r.report.sim_vs_real_rmse_pct
+        ),
+        x_label: "time (s)".into(),
+        y_label: "joint angle (% of range)".into(),
+        series: vec![
+            line("qdes", &t.qdes_pct, true),
+            line("real q", &t.real_q_pct, false),
+            line("simulated q", &t.sim_q_pct, false),
+        ],
+        y_from_zero: false,
+        markers: false,
+    };
+    line_bands(&plot, &dir.join(format!("{stem}.replay")), PlotSize::default())?;
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct FitSummary {
+    joint: String,
+    logs: Vec<String>,
+    objective_before: f64,
+    objective_after: f64,
+    before: ReplayTotals,
+    after: ReplayTotals,
+    values: Vec<FittedValue>,
+    start_objectives: Vec<f64>,
+    evaluations: usize,
+    seconds: f64,
+    holdout: Option<HoldoutSummary>,
+    out: Option<String>,
+}
+
+#[derive(Serialize)]
+struct ReplayTotals {
+    mean_sim_vs_real_rmse_pct: f64,
+    files: Vec<ReplayReport>,
+}
+
+#[derive(Serialize)]
+struct HoldoutSummary {
+    k: usize,
+    folds: Vec<Fold>,
+    mean_held_out_rmse_pct: f64,
+    max_held_out_rmse_pct: f64,
+    max_lag_difference_ticks: usize,
+}
+
+fn totals(logs: &[MotionLog], params: &SimArmParams, joint: usize) -> anyhow::Result<ReplayTotals> {
+    let options = ReplayOptions { joint: Some(joint), ..ReplayOptions::default() };
+    let files = logs
+        .iter()
+        .map(|l| Ok(sysid::replay(l, params, &options)?.report))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(ReplayTotals {
+        mean_sim_vs_real_rmse_pct: mean(files.iter().map(|r| r.sim_vs_real_rmse_pct)),
+        files,
+    })
+}
+
+fn fit(a: FitArgs, out: &Output) -> anyhow::Result<()> {
+    anyhow::ensure!((1..=4).contains(&a.joint), "--joint must be 1-4 (J1-J4), got {}", a.joint);
+    anyhow::ensure!(
+        a.pressure_weight.is_finite() && a.pressure_weight >= 0.0,
+        "--pressure-weight must be a non-negative number, got {}",
+        a.pressure_weight
+    );
+    let base = a.arm.params()?;
+    let logs = read_logs(&a.logs)?;
+    let index = AFFETTO_ARM_INDICES[a.joint - 1];
+    let options = FitOptions {
+        joint: index,
+        starts: a.starts,
+        generations: a.generations,
+        seed: a.seed,
+        pressure_weight: a.pressure_weight,
+        ..FitOptions::default()
+    };
+    let started = std::time::Instant::now();
+    out.info(format!(
+        "fitting J{} to {} logs ({} starts x {} generations)",
+        a.joint,
+        logs.len(),
+        a.starts,
+        a.generations
+    ));
+    let result = sysid::fit::fit(&logs, &base, &options)?;
+    let seconds = started.elapsed().as_secs_f64();
+    let holdout = match a.holdout {
+        None => None,
+        Some(k) => {
+            let n = sysid::fit::combinations(logs.len(), k).len();
+            out.info(format!("cross-validating: {n} fits, each leaving {k} logs out"));
+            let folds = sysid::fit::cross_validate(&logs, &base, &options, k)?;
+            let held: Vec<&ReplayReport> =
+                folds.iter().flat_map(|f| f.held_out_reports.iter()).collect();
+            Some(HoldoutSummary {
+                k,
+                mean_held_out_rmse_pct: mean(held.iter().map(|r| r.sim_vs_real_rmse_pct)),
+                max_held_out_rmse_pct: held
+                    .iter()
+                    .map(|r| r.sim_vs_real_rmse_pct)
+                    .fold(f64::NEG_INFINITY, f64::max),
+                max_lag_difference_ticks: held
+                    .iter()
+                    .map(|r| r.sim_lag_ticks.abs_diff(r.real_lag_ticks))
+                    .max()
+                    .unwrap_or(0),
+                folds,
+            })
+        }
+    };
+    let names: Vec<String> = a
+        .logs
+        .iter()
+        .map(|p| p.file_name().map_or(p.display().to_string(), |n| n.to_string_lossy().into()))
+        .collect();
+    if let Some(path) = &a.out {
+        let file = ArmFile {
+            provenance: Some(Provenance {
+                description: format!(
+                    "J{} fitted by `purkinje sim fit` (seed {}) to {} recording(s) of a real Affetto",
+                    a.joint,
+                    a.seed,
+                    logs.len()
+                ),
+                joint: format!("J{}", a.joint),
+                fitted: result
+                    .values
+                    .iter()
+                    .map(|v| format!("joints.{}.{}", a.joint - 1, v.field))
+                    .collect(),
+                logs: names.clone(),
+                objective_before: Some(result.objective_before),
+                objective_after: Some(result.objective_after),
+            }),
+            arm: result.params.clone(),
+        };
+        file.write(path)?;
+        out.info(format!("fitted arm written to {}", path.display()));
+    }
+    let summary = FitSummary {
+        joint: format!("J{}", a.joint),
+        logs: names,
+        objective_before: result.objective_before,
+        objective_after: result.objective_after,
+        before: totals(&logs, &base, index)?,
+        after: totals(&logs, &result.params, index)?,
+        values: result.values.clone(),
+        start_objectives: result.start_objectives.clone(),
+        evaluations: result.evaluations,
+        seconds,
+        holdout,
+        out: a.out.as_ref().map(|p| p.display().to_string()),
+    };
+    if out.json {
+        return out.json(&summary);
+    }
+    out.text(format!(
+        "J{} fitted to {} logs in {:.1} s ({} evaluations): objective {:.3} -> {:.3}",
+        a.joint,
+        logs.len(),
+        seconds,
+        summary.evaluations,
+        summary.objective_before,
+        summary.objective_after
+    ));
+    out.text(format!(
+        "  replay RMSE sim vs real: {:.2} % -> {:.2} % (mean over the fitted logs)",
+        summary.before.mean_sim_vs_real_rmse_pct, summary.after.mean_sim_vs_real_rmse_pct
+    ));
+    for v in &summary.values {
+        out.text(format!("  {:<30} {:>10.4} -> {:>10.4}", v.field, v.before, v.after));
+    }
+    if let Some(h) = &summary.holdout {
+        out.text(format!(
+            "  leave-{}-out ({} folds): held-out RMSE mean {:.2} %, max {:.2} %, lag off by at most {} tick(s)",
+            h.k,
+            h.folds.len(),
+            h.mean_held_out_rmse_pct,
+            h.max_held_out_rmse_pct,
+            h.max_lag_difference_ticks
+        ));
+        for f in &h.folds {
+            let cells: Vec<String> = f
+                .held_out_reports
+                .iter()
+                .zip(&f.held_out)
+                .map(|(r, i)| {
+                    format!(
+                        "{}: {:.2} % (lag {}/{})",
+                        summary.logs[*i], r.sim_vs_real_rmse_pct, r.real_lag_ticks, r.sim_lag_ticks
+                    )
+                })
+                .collect();
+            out.text(format!("    {}", cells.join("; ")));
+        }
+    }
     Ok(())
 }
