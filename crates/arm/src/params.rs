@@ -112,7 +112,17 @@ pub struct JointParams {
 
 impl JointParams {
     /// The default parameters of joint `index` (0 = J1 … 3 = J4).
+    ///
+    /// J4 (the elbow, Affetto's joint 5) is fitted to six recordings of a real Affetto's elbow
+    /// under PID (`purkinje sim fit`, seed 0, 4 starts × 150 generations; see BENCHMARKS.md):
+    /// a fast pressure lag behind a long dead time, a volume coupling that bleeds the pressure
+    /// difference while it slides, a quasi-static slide (terminal speed ≈ 3.2 %/s per kPa), a
+    /// constant load and friction that grows toward the low end. J1–J3 have no recordings and
+    /// keep their calibration to the summary numbers (issue 2).
     pub fn affetto(index: usize) -> Self {
+        if index == 3 {
+            return Self::affetto_elbow_fitted();
+        }
         // columns: tau, gain, damping, static, sliding, gravity, max speed
         const TABLE: [[f64; 7]; N_JOINTS] = [
             [0.15, 9.6, 20.0, 48.0, 26.0, 18.0, 150.0],
@@ -136,6 +146,28 @@ impl JointParams {
             stribeck_speed_pct_s: 0.0,
             friction_slope: 0.0,
             bias_kpa: 0.0,
+        }
+    }
+}
+
+impl JointParams {
+    /// J4 as fitted to the lab's recordings (see [`JointParams::affetto`]).
+    fn affetto_elbow_fitted() -> Self {
+        Self {
+            pressure_tau_s: 0.04459,
+            drive_gain: 256.9,
+            damping_per_s: 80.20,
+            static_friction_kpa: 32.01,
+            sliding_friction_kpa: 24.67,
+            gravity_kpa: 5.161,
+            passive_stiffness_kpa_per_pct: 0.2165,
+            max_speed_pct_s: 180.0,
+            dead_time_s: 0.1168,
+            breakaway_s: 0.04164,
+            volume_coupling_kpa_per_pct: 6.859,
+            stribeck_speed_pct_s: 1.0,
+            friction_slope: -0.2193,
+            bias_kpa: -14.07,
         }
     }
 }

@@ -275,16 +275,27 @@ struct Space {
     base: SimArmParams,
     arm_joint: usize,
     knobs: Vec<Knob>,
+    /// The fastest the joint was seen to move in the logs, %/s: the speed limit's upper bound
+    /// (the model may not slide faster than the robot ever did; its other bound is the box's).
+    fastest_pct_s: Option<f64>,
 }
 
 impl Space {
+    fn bounds(&self, knob: Knob) -> (f64, f64) {
+        let (lo, hi) = knob.bounds();
+        match (knob, self.fastest_pct_s) {
+            (Knob::MaxSpeed, Some(v)) => (lo, v.clamp(lo + 1.0, hi)),
+            _ => (lo, hi),
+        }
+    }
+
     fn params(&self, u: &[f64]) -> SimArmParams {
         let mut p = self.base.clone();
         let j = &mut p.joints[self.arm_joint];
         // apply in Knob::ALL order (the sliding ratio needs the static friction first)
         for knob in Knob::ALL {
             if let Some(i) = self.knobs.iter().position(|k| *k == knob) {
-                let (lo, hi) = knob.bounds();
+                let (lo, hi) = self.bounds(knob);
                 knob.set(j, lo + (hi - lo) * u[i].clamp(0.0, 1.0));
             }
         }
@@ -296,7 +307,7 @@ impl Space {
         self.knobs
             .iter()
             .map(|k| {
-                let (lo, hi) = k.bounds();
+                let (lo, hi) = self.bounds(*k);
                 ((k.get(j) - lo) / (hi - lo)).clamp(0.0, 1.0)
             })
             .collect()
@@ -352,7 +363,12 @@ pub fn fit(
             &ReplayOptions { mode: ReplayMode::Closed, joint: Some(options.joint), seed: 0 },
         )?;
     }
-    let space = Space { base, arm_joint, knobs: options.knobs.clone() };
+    let space = Space {
+        base,
+        arm_joint,
+        knobs: options.knobs.clone(),
+        fastest_pct_s: fastest_speed(logs, options.joint),
+    };
     let objective_before = objective(logs, &space.base, options);
     let d = space.knobs.len();
     let starts: Vec<Vec<f64>> = (0..options.starts)
@@ -425,6 +441,25 @@ pub fn fit(
         start_objectives: outcomes.iter().map(|o| o.1).collect(),
         evaluations: outcomes.iter().map(|o| o.2).sum(),
     })
+}
+
+/// The largest `|Δq|/Δt` of `joint` between consecutive rows over the logs (raw angles where
+/// logged, else filtered), %/s.
+pub fn fastest_speed(logs: &[MotionLog], joint: usize) -> Option<f64> {
+    use crate::log::Family;
+    let mut fastest: Option<f64> = None;
+    for log in logs {
+        let Some(q) = log.get(Family::RawQ, joint).or_else(|| log.get(Family::Q, joint)) else {
+            continue;
+        };
+        for (w, t) in q.windows(2).zip(log.t_s.windows(2)) {
+            let v = ((w[1] - w[0]) / (t[1] - t[0])).abs();
+            if v.is_finite() {
+                fastest = Some(fastest.map_or(v, |f: f64| f.max(v)));
+            }
+        }
+    }
+    fastest
 }
 
 /// One fold of a leave-k-out cross-validation.
@@ -506,7 +541,12 @@ mod tests {
     #[test]
     fn knobs_round_trip_through_the_unit_box() {
         let base = SimArmParams::default();
-        let space = Space { base: base.clone(), arm_joint: 3, knobs: Knob::ALL.to_vec() };
+        let space = Space {
+            base: base.clone(),
+            arm_joint: 3,
+            knobs: Knob::ALL.to_vec(),
+            fastest_pct_s: None,
+        };
         let u = space.unit(&base);
         let back = space.params(&u);
         for k in Knob::ALL {

@@ -1,6 +1,6 @@
-//! `purkinje affetto serve|monitor|drive|config`: a virtual Affetto on UDP, a live view of a
-//! robot's sensory stream, a short movement through the real-robot driver, the default robot
-//! config.
+//! `purkinje affetto serve|monitor|drive|config|record`: a virtual Affetto on UDP, a live view
+//! of a robot's sensory stream, a short movement through the real-robot driver, the default
+//! robot config, recordings in the lab's motion-log format.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -28,6 +28,10 @@ pub enum AffettoCommand {
     Drive(DriveArgs),
     /// Print the default robot config (TOML) for `--robot-config`.
     Config,
+    /// Record motion logs as the lab's data-collection tool does: one joint tracks random
+    /// smooth point-to-point trajectories under the PID (the others held), each recording
+    /// written in the lab's CSV format (for `purkinje sim replay` and `sim fit`).
+    Record(super::record::RecordArgs),
 }
 
 /// `purkinje affetto serve`.
@@ -45,6 +49,9 @@ pub struct ServeArgs {
     /// Seed of the simulated arm.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// The simulated arm served.
+    #[command(flatten)]
+    pub arm: super::arm_args::ArmArg,
     /// Stop after this many seconds (default: run until Ctrl-C).
     #[arg(long, value_name = "S")]
     pub seconds: Option<f64>,
@@ -99,6 +106,7 @@ pub fn run(command: AffettoCommand, out: &Output) -> anyhow::Result<()> {
         AffettoCommand::Serve(a) => serve(a, out),
         AffettoCommand::Monitor(a) => monitor(a, out),
         AffettoCommand::Drive(a) => drive(a, out),
+        AffettoCommand::Record(a) => super::record::run(a, out),
         AffettoCommand::Config => {
             print!("{}", AffettoConfig::default().to_toml_string());
             Ok(())
@@ -115,7 +123,7 @@ fn serve(a: ServeArgs, out: &Output) -> anyhow::Result<()> {
         ..VirtualConfig::default()
     };
     robot_args::install_ctrl_c();
-    let virt = VirtualAffetto::spawn(&config, SimArm::default_with_seed(a.seed))
+    let virt = VirtualAffetto::spawn(&config, a.arm.build(a.seed)?)
         .context("cannot start the virtual Affetto")?;
     out.info(format!(
         "virtual Affetto: valve commands on {}, sensory packets to {}{}",

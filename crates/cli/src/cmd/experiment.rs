@@ -58,8 +58,9 @@ pub struct Common {
     /// Testing aid: stop every condition after N training steps as if killed.
     #[arg(long, hide = true, value_name = "N")]
     pub stop_after_steps: Option<usize>,
-    /// The robot. `sim` (default): the config's `[sim]` section, or the `SimArmParams` TOML
-    /// of `--robot-config`, seeded by the config's `seeds.robot` or `--robot-seed`.
+    /// The robot. `sim` (default): the config's `[sim]` section, or the arm file of `--arm`
+    /// (or the partial `SimArmParams` TOML of `--robot-config`), seeded by the config's
+    /// `seeds.robot` or `--robot-seed`.
     /// `affetto`: Affetto over UDP (`--robot-config` = its robot config); the stages and
     /// conditions then take turns on the one robot, in real time.
     #[command(flatten)]
@@ -96,7 +97,14 @@ fn robot_source(
     match args.robot {
         RobotKind::Sim => {
             if let Some(path) = &args.robot_config {
+                anyhow::ensure!(
+                    args.arm.arm.is_none(),
+                    "--arm and --robot-config both describe the simulated arm: give one"
+                );
                 cfg.sim = purkinje_affetto::config::sim_params_from_toml_file(path)?;
+            }
+            if args.arm.arm.is_some() {
+                cfg.sim = args.arm.params()?;
             }
             if let Some(seed) = args.robot_seed {
                 cfg.seeds.robot = seed;

@@ -7,6 +7,7 @@ pub mod babble;
 pub mod config;
 pub mod experiment;
 pub mod ik;
+pub mod record;
 pub mod reservoir;
 pub mod robot_args;
 pub mod run;

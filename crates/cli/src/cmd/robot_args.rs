@@ -13,8 +13,10 @@ use std::sync::{Mutex, OnceLock};
 
 use anyhow::Context as _;
 use purkinje_affetto::{AbortHandle, AffettoConfig, AffettoRobot, CameraKind};
-use purkinje_arm::{SimArm, SimArmParams};
+use purkinje_arm::SimArm;
 use purkinje_core::Robot;
+
+use super::arm_args::ArmArg;
 
 /// Robot seed used when `--robot-seed` is not given and the caller has none of its own.
 pub const DEFAULT_ROBOT_SEED: u64 = 0;
@@ -41,6 +43,9 @@ pub struct RobotArgs {
     /// Seed of the simulated robot (its parameters and noise); ignored by `affetto`.
     #[arg(long, value_name = "N")]
     pub robot_seed: Option<u64>,
+    /// The simulated arm (`--robot sim`).
+    #[command(flatten)]
+    pub arm: ArmArg,
 }
 
 impl RobotArgs {
@@ -54,9 +59,15 @@ impl RobotArgs {
     pub fn open_seeded(&self, default_seed: u64) -> anyhow::Result<Box<dyn Robot + Send>> {
         match self.robot {
             RobotKind::Sim => {
-                let params = match &self.robot_config {
-                    Some(path) => purkinje_affetto::config::sim_params_from_toml_file(path)?,
-                    None => SimArmParams::default(),
+                let params = match (&self.robot_config, &self.arm.arm) {
+                    (Some(_), Some(_)) => anyhow::bail!(
+                        "--arm and --robot-config both describe the simulated arm: give one \
+                         (--arm takes a complete arm file, --robot-config a partial one)"
+                    ),
+                    (Some(path), None) => {
+                        purkinje_affetto::config::sim_params_from_toml_file(path)?
+                    }
+                    (None, _) => self.arm.params()?,
                 };
                 let seed = self.robot_seed.unwrap_or(default_seed);
                 let arm = SimArm::new(params, seed).context("invalid simulator parameters")?;

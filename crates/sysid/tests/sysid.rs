@@ -1,0 +1,215 @@
+//! The simulated arm against recordings of a real Affetto (test data: two of the lab's
+//! recordings, see `tests/data/README.md`), and system identification end to end.
+
+use std::path::{Path, PathBuf};
+
+use purkinje_arm::{JointParams, SimArm, SimArmParams};
+use purkinje_core::{Joints, Robot};
+use purkinje_sysid::fit::{FitOptions, Knob, fastest_speed, fit};
+use purkinje_sysid::record::{TrajectoryConfig, random_trajectory, record};
+use purkinje_sysid::{Family, MotionLog, ReplayMode, ReplayOptions, replay};
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+}
+
+fn real(name: &str) -> MotionLog {
+    MotionLog::read(&data(name)).unwrap()
+}
+
+/// The J4 the simulator had before it was fitted to recordings (issue 2's calibration to
+/// summary numbers).
+fn issue2_arm() -> SimArmParams {
+    let mut p = SimArmParams::default();
+    p.joints[3] = JointParams {
+        pressure_tau_s: 0.13,
+        drive_gain: 15.0,
+        damping_per_s: 20.0,
+        static_friction_kpa: 31.0,
+        sliding_friction_kpa: 17.0,
+        gravity_kpa: 8.0,
+        passive_stiffness_kpa_per_pct: 0.2,
+        max_speed_pct_s: 150.0,
+        dead_time_s: 1.0 / 30.0,
+        breakaway_s: 0.06,
+        volume_coupling_kpa_per_pct: 0.0,
+        stribeck_speed_pct_s: 0.0,
+        friction_slope: 0.0,
+        bias_kpa: 0.0,
+    };
+    p
+}
+
+/// The first `rows` rows of a log (shorter fits for tests).
+fn head(log: &MotionLog, rows: usize) -> MotionLog {
+    let mut out = MotionLog::new(&log.path, log.t_s[..rows].to_vec(), log.n_joints);
+    for f in log.families() {
+        let cols = (0..log.n_joints).map(|j| log.get(f, j).unwrap()[..rows].to_vec()).collect();
+        out.set(f, cols);
+    }
+    out
+}
+
+#[test]
+fn a_real_recording_parses() {
+    let log = real("motion_data_000.csv");
+    assert_eq!((log.len(), log.n_joints), (301, 13));
+    assert_eq!(log.families(), Family::ALL.to_vec());
+    assert_eq!(log.moving_joint(), Some(5));
+    assert!((log.t_s[300] - 10.0).abs() < 1e-9);
+    // the valve codes are the PID's output on the 0-255 scale: 400 kPa = 170 at rest
+    assert!((log.get(Family::Ca, 5).unwrap()[0] - 170.0).abs() < 1e-9);
+}
+
+#[test]
+fn bad_recordings_name_the_line_and_column() {
+    let text = std::fs::read_to_string(data("motion_data_000.csv")).unwrap();
+    let truncated = &text[..text.trim_end().len() - 400];
+    let err = MotionLog::parse(Path::new("cut.csv"), truncated).unwrap_err().to_string();
+    assert!(err.contains("cut.csv, line 302") && err.contains("values, expected 157"), "{err}");
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut cells: Vec<&str> = lines[10].split(',').collect();
+    cells[6] = "oops"; // rq5
+    let bad = cells.join(",");
+    lines[10] = bad;
+    let err = MotionLog::parse(Path::new("bad.csv"), &lines.join("\n")).unwrap_err().to_string();
+    assert!(err.contains("line 11") && err.contains("'rq5'") && err.contains("'oops'"), "{err}");
+    // a log without valve codes cannot be replayed open loop; the error names the column
+    let header = lines[0].split(',').position(|c| c == "ca0").unwrap();
+    let without: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            [&c[..header], &c[header + 26..]].concat().join(",")
+        })
+        .collect();
+    let log = MotionLog::parse(Path::new("noca.csv"), &without.join("\n")).unwrap();
+    let options = ReplayOptions { mode: ReplayMode::Open, ..ReplayOptions::default() };
+    let err = replay(&log, &SimArmParams::default(), &options).unwrap_err().to_string();
+    assert!(err.contains("`ca5`") && err.contains("open-loop"), "{err}");
+    // closed loop still works without them
+    assert!(replay(&log, &SimArmParams::default(), &ReplayOptions::default()).is_ok());
+}
+
+#[test]
+fn the_default_arm_replays_the_real_elbow_within_3_pct() {
+    for name in ["motion_data_000.csv", "motion_data_005.csv"] {
+        let log = real(name);
+        let r = replay(&log, &SimArmParams::default(), &ReplayOptions::default()).unwrap().report;
+        assert_eq!(r.joint, 5);
+        assert!(r.sim_vs_real_rmse_pct < 3.2, "{name}: {r:?}");
+        assert!(r.sim_lag_ticks.abs_diff(r.real_lag_ticks) <= 1, "{name}: {r:?}");
+        assert!(r.pressure_rmse_kpa.unwrap() < 12.0, "{name}: {r:?}");
+        // the arm before the fit predicted the robot worse than a delay line does (~4.5 %)
+        let old = replay(&log, &issue2_arm(), &ReplayOptions::default()).unwrap().report;
+        assert!(old.sim_vs_real_rmse_pct > 5.0, "{name}: {old:?}");
+        assert!(old.sim_lag_ticks >= r.real_lag_ticks + 2, "{name}: {old:?}");
+    }
+    // the real joint's own numbers are facts of the file (numpy gives 10.58 % and 8 ticks)
+    let r =
+        replay(&real("motion_data_000.csv"), &SimArmParams::default(), &ReplayOptions::default())
+            .unwrap()
+            .report;
+    assert!((r.real_tracking_rmse_pct - 10.58).abs() < 0.01, "{r:?}");
+    assert_eq!(r.real_lag_ticks, 8);
+}
+
+#[test]
+fn open_loop_replay_follows_the_logged_valves() {
+    let log = real("motion_data_000.csv");
+    let options = ReplayOptions { mode: ReplayMode::Open, ..ReplayOptions::default() };
+    let r = replay(&log, &SimArmParams::default(), &options).unwrap();
+    assert_eq!(r.report.mode, ReplayMode::Open);
+    assert!(r.report.pressure_rmse_kpa.unwrap() < 15.0, "{:?}", r.report);
+    assert!(r.trace.sim_q_pct.iter().all(|q| q.is_finite() && (0.0..=100.0).contains(q)));
+}
+
+fn small_fit_options(seed: u64) -> FitOptions {
+    FitOptions { starts: 2, generations: 4, population: 8, seed, ..FitOptions::default() }
+}
+
+#[test]
+fn a_fit_is_deterministic_for_a_seed_whatever_the_thread_count() {
+    let logs = vec![head(&real("motion_data_000.csv"), 90), head(&real("motion_data_005.csv"), 90)];
+    let run = |threads: usize, seed: u64| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| fit(&logs, &SimArmParams::default(), &small_fit_options(seed)).unwrap())
+    };
+    let (a, b) = (run(1, 7), run(2, 7));
+    assert_eq!(a.objective_after.to_bits(), b.objective_after.to_bits());
+    assert_eq!(a.params, b.params);
+    assert!(a.objective_after <= a.objective_before);
+    assert_eq!(a.params.param_jitter, 0.0, "a fitted arm describes one robot");
+    let c = run(2, 8);
+    assert_ne!(c.start_objectives, a.start_objectives, "another seed searches elsewhere");
+}
+
+#[test]
+fn the_speed_limit_is_bounded_by_the_fastest_recorded_motion() {
+    let logs = vec![real("motion_data_000.csv"), real("motion_data_005.csv")];
+    let v = fastest_speed(&logs, 5).unwrap();
+    assert!((140.0..200.0).contains(&v), "{v}");
+    let r = fit(
+        &logs[..1],
+        &SimArmParams::default(),
+        &FitOptions { knobs: vec![Knob::MaxSpeed], ..small_fit_options(0) },
+    )
+    .unwrap();
+    assert!(r.params.joints[3].max_speed_pct_s <= v + 1e-9);
+}
+
+/// Record logs on an arm whose elbow differs from the default (longer dead time, stickier,
+/// heavier), fit the default arm to some of them, and replay the others: the fit must find
+/// the changed behaviour.
+#[test]
+fn identifiability_a_fit_recovers_a_changed_arm() {
+    let mut truth = SimArmParams { param_jitter: 0.0, ..SimArmParams::default() };
+    {
+        let j = &mut truth.joints[3];
+        j.dead_time_s = 0.05;
+        j.static_friction_kpa *= 1.8;
+        j.sliding_friction_kpa *= 1.8;
+        j.volume_coupling_kpa_per_pct = 2.0;
+        j.gravity_kpa = 20.0;
+    }
+    let config = TrajectoryConfig { duration_s: 5.0, ..TrajectoryConfig::default() };
+    let mut arm = SimArm::new(truth, 11).unwrap();
+    arm.hold(Joints::home(), 60).unwrap();
+    let logs: Vec<MotionLog> = (0..4)
+        .map(|i| {
+            let hold = arm.last_command();
+            let t = random_trajectory(&config, hold[3], 100 + i).unwrap();
+            record(&mut arm, 4, &t, hold).unwrap()
+        })
+        .collect();
+    let (train, test) = logs.split_at(2);
+    let options = FitOptions {
+        starts: 4,
+        generations: 60,
+        population: 16,
+        knobs: vec![
+            Knob::DeadTime,
+            Knob::StaticFriction,
+            Knob::SlidingRatio,
+            Knob::VolumeCoupling,
+            Knob::Gravity,
+            Knob::Bias,
+        ],
+        ..FitOptions::default()
+    };
+    let fitted = fit(train, &SimArmParams::default(), &options).unwrap();
+    let error = |p: &SimArmParams| {
+        test.iter()
+            .map(|l| replay(l, p, &ReplayOptions::default()).unwrap().report.sim_vs_real_rmse_pct)
+            .sum::<f64>()
+            / test.len() as f64
+    };
+    let (before, after) = (error(&SimArmParams::default()), error(&fitted.params));
+    eprintln!(
+        "identifiability: held-out RMSE {before:.2} % -> {after:.2} %, dead time {:.3} s",
+        fitted.params.joints[3].dead_time_s
+    );
+    assert!(after < 0.6 * before, "held-out RMSE {before:.2} % -> {after:.2} %");
+    let dead = fitted.params.joints[3].dead_time_s;
+    assert!((dead - 0.05).abs() < 0.03, "dead time {dead} s (truth 0.05)");
+}
