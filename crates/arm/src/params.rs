@@ -114,10 +114,12 @@ impl JointParams {
     /// The default parameters of joint `index` (0 = J1 … 3 = J4).
     ///
     /// J4 (the elbow, Affetto's joint 5) is fitted to six recordings of a real Affetto's elbow
-    /// under PID (`purkinje sim fit`, seed 0, 4 starts × 150 generations; see BENCHMARKS.md):
-    /// a fast pressure lag behind a long dead time, a volume coupling that bleeds the pressure
-    /// difference while it slides, a quasi-static slide (terminal speed ≈ 3.2 %/s per kPa), a
-    /// constant load and friction that grows toward the low end. J1–J3 have no recordings and
+    /// under PID (`purkinje sim fit` on all six, from issue 2's values, seed 0, 4 starts × 150
+    /// generations; leave-two-out errors in BENCHMARKS.md): a fast pressure lag (30 ms) behind a
+    /// long dead time (127 ms), a volume coupling that bleeds the pressure difference while the
+    /// joint slides, a quasi-static slide (terminal speed ≈ 3.2 %/s per kPa) no faster than the
+    /// recordings ever moved (147 %/s), a constant load and friction that grows toward the low
+    /// end. J1–J3 have no recordings and
     /// keep their calibration to the summary numbers (issue 2).
     pub fn affetto(index: usize) -> Self {
         if index == 3 {
@@ -154,20 +156,20 @@ impl JointParams {
     /// J4 as fitted to the lab's recordings (see [`JointParams::affetto`]).
     fn affetto_elbow_fitted() -> Self {
         Self {
-            pressure_tau_s: 0.04459,
-            drive_gain: 256.9,
-            damping_per_s: 80.20,
-            static_friction_kpa: 32.01,
-            sliding_friction_kpa: 24.67,
-            gravity_kpa: 5.161,
-            passive_stiffness_kpa_per_pct: 0.2165,
-            max_speed_pct_s: 180.0,
-            dead_time_s: 0.1168,
-            breakaway_s: 0.04164,
-            volume_coupling_kpa_per_pct: 6.859,
-            stribeck_speed_pct_s: 1.0,
-            friction_slope: -0.2193,
-            bias_kpa: -14.07,
+            pressure_tau_s: 0.02933,
+            drive_gain: 232.8,
+            damping_per_s: 72.14,
+            static_friction_kpa: 34.8,
+            sliding_friction_kpa: 17.74,
+            gravity_kpa: 7.545,
+            passive_stiffness_kpa_per_pct: 0.2739,
+            max_speed_pct_s: 146.9,
+            dead_time_s: 0.1269,
+            breakaway_s: 0.0512,
+            volume_coupling_kpa_per_pct: 12.02,
+            stribeck_speed_pct_s: 17.25,
+            friction_slope: -0.2691,
+            bias_kpa: -15.86,
         }
     }
 }
