@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use purkinje_core::Pixel;
 
 use crate::config::{CameraConfig, CameraKind, ConfigError};
-use crate::receiver::{bind_udp, lock};
+use crate::receiver::{bind_udp, catch_panic, lock};
 
 /// One detection from a tracker line.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,6 +51,8 @@ pub(crate) struct CameraFeed {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     max_age: Duration,
+    /// The camera thread's panic message, if it panicked (a bug).
+    panic: Arc<Mutex<Option<String>>>,
 }
 
 impl CameraFeed {
@@ -58,6 +60,15 @@ impl CameraFeed {
     pub fn start(config: &CameraConfig) -> Result<Option<Self>, ConfigError> {
         let latest = Arc::new(Mutex::new(None));
         let stop = Arc::new(AtomicBool::new(false));
+        let panic = Arc::new(Mutex::new(None));
+        let guarded = |body: Box<dyn FnOnce() + Send>| {
+            let panic = Arc::clone(&panic);
+            move || {
+                if let Some(message) = catch_panic(body) {
+                    *lock(&panic) = Some(message);
+                }
+            }
+        };
         let thread = match (config.kind, &config.listen, &config.path) {
             (CameraKind::None, ..) => return Ok(None),
             (CameraKind::Udp, None, _) => {
@@ -72,13 +83,13 @@ impl CameraFeed {
                 let (latest, stop) = (Arc::clone(&latest), Arc::clone(&stop));
                 std::thread::Builder::new()
                     .name("affetto-camera".into())
-                    .spawn(move || udp_loop(&socket, &latest, &stop))
+                    .spawn(guarded(Box::new(move || udp_loop(&socket, &latest, &stop))))
             }
             (CameraKind::Csv, _, Some(path)) => {
                 let (latest, stop, path) = (Arc::clone(&latest), Arc::clone(&stop), path.clone());
                 std::thread::Builder::new()
                     .name("affetto-camera".into())
-                    .spawn(move || file_loop(&path, &latest, &stop))
+                    .spawn(guarded(Box::new(move || file_loop(&path, &latest, &stop))))
             }
         };
         let thread = thread.map_err(|source| ConfigError::Thread { what: "camera", source })?;
@@ -87,7 +98,13 @@ impl CameraFeed {
             stop,
             thread: Some(thread),
             max_age: Duration::from_millis(config.max_age_ms),
+            panic,
         }))
+    }
+
+    /// The camera thread's panic message, once it panicked.
+    pub fn panicked(&self) -> Option<String> {
+        lock(&self.panic).clone()
     }
 
     /// The newest detection if younger than `max_age_ms`.

@@ -6,9 +6,10 @@
 //! under the PID even while the caller is busy (a rest between movements, a readout update).
 //!
 //! One control tick `n` (at `t0 + n/30 s`):
-//! 1. check the safety conditions: abort flag (Ctrl-C), watchdog (no valid sensory packet for
-//!    `watchdog_ms`), malformed packets in a row ≥ `malformed_limit`. On any of them: send the
-//!    safe pressures to every joint (three times: UDP may drop one), record the fault, stop;
+//! 1. check the safety conditions: abort flag (Ctrl-C, a stop signal), watchdog (no valid
+//!    sensory packet for `watchdog_ms`), malformed packets in a row ≥ `malformed_limit`, a
+//!    panicked sensory or camera thread. On any of them: send the safe pressures to every
+//!    joint, record the fault, stop;
 //! 2. read the filtered state → the observation of tick `n` (what the previous command led to);
 //! 3. give the caller a short grace (a quarter tick) to hand in its next target;
 //! 4. PID on the active joints (`q_des` = target, `dq_des` = 0), inactive joints at their
@@ -17,6 +18,13 @@
 //! [`Robot::step`] hands in a target (clamped to 5–95 % and rate limited first), waits until a
 //! tick applied it, then until the next tick observed the result, and returns that: one step
 //! = one 30 Hz tick of wall-clock time. Nothing is sent before the first step.
+//!
+//! **Every way out sends the safe pressures** (`safe_pressure_kpa` on every joint), 6 times
+//! over 100 ms so that one lost UDP datagram cannot leave the robot holding a PID command:
+//! a fault above, [`AbortHandle::abort`] (which also sends them at once from the calling
+//! thread, without waiting for the next tick), [`AffettoRobot::shutdown`], dropping the
+//! robot (an early return with `?`, a panic unwinding the caller), and a panic in the
+//! control thread itself. Once the safe pressures went out, the driver sends nothing else.
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -30,10 +38,16 @@ use purkinje_core::{Joints, N_JOINTS, Observation, Pixel, Robot, RobotError};
 use crate::camera::CameraFeed;
 use crate::config::{Addresses, AffettoConfig, ConfigError};
 use crate::protocol::format_valve_command;
-use crate::receiver::{Receiver, SensorShared, SensorySnapshot, bind_udp, lock, snapshot};
+use crate::receiver::{
+    Receiver, SensorShared, SensorySnapshot, bind_udp, catch_panic, lock, snapshot,
+};
 
-/// How many times the safe pressures are sent when a run stops.
-const SAFE_REPEATS: usize = 3;
+/// How many times the safe pressures are sent when a run stops: the first at once, the
+/// others [`SAFE_SPACING`] apart (100 ms in all), so that a lost datagram, or a short burst
+/// of them, still leaves the robot safe.
+pub const SAFE_REPEATS: usize = 6;
+/// Time between two sends of the safe pressures.
+pub const SAFE_SPACING: Duration = Duration::from_millis(20);
 /// A tick whose wake-up is later than this counts as late (ms).
 const LATE_MS: f64 = 5.0;
 
@@ -62,21 +76,82 @@ pub enum ConnectError {
     },
 }
 
-/// Sets the abort flag of a running [`AffettoRobot`] from anywhere (a Ctrl-C handler): the
-/// control thread sends the safe pressures within one tick and the next step fails with
-/// [`RobotError::Interrupted`].
+/// Stops a running [`AffettoRobot`] from anywhere (a signal handler, a panic hook, another
+/// thread): [`abort`](Self::abort) sends the safe pressures at once from the calling thread,
+/// then the control thread repeats them at its next tick and stops, and the next step fails
+/// with [`RobotError::Interrupted`].
 #[derive(Debug, Clone)]
-pub struct AbortHandle(Arc<AtomicBool>);
+pub struct AbortHandle {
+    flag: Arc<AtomicBool>,
+    valves: Arc<Valves>,
+}
 
 impl AbortHandle {
-    /// Requests the stop.
+    /// Requests the stop and sends the safe pressures once, now (the control thread sends
+    /// them again within a tick). No valve command can follow them. Never blocks for longer
+    /// than one `send` of a datagram.
     pub fn abort(&self) {
-        self.0.store(true, Ordering::SeqCst);
+        self.flag.store(true, Ordering::SeqCst);
+        self.valves.send_safe();
     }
 
     /// True once aborted.
     pub fn is_aborted(&self) -> bool {
-        self.0.load(Ordering::SeqCst)
+        self.flag.load(Ordering::SeqCst)
+    }
+}
+
+/// The command socket and its one rule: once the safe pressures went out, no other valve
+/// command does (a stop cannot be overtaken by a PID command computed just before it).
+#[derive(Debug)]
+struct Valves {
+    socket: UdpSocket,
+    robot: SocketAddr,
+    safe_kpa: [f64; 2],
+    n_joints: usize,
+    state: Mutex<ValveState>,
+}
+
+#[derive(Debug, Default)]
+struct ValveState {
+    /// The safe pressures were sent: nothing else will be.
+    latched: bool,
+    last_kpa: Vec<[f64; 2]>,
+    sent: u64,
+}
+
+impl Valves {
+    /// Sends one valve command unless the safe pressures already went out (then `Ok(false)`).
+    /// A refused send on loopback (nobody listening yet) counts as sent.
+    fn send_command(&self, kpa: Vec<[f64; 2]>) -> std::io::Result<bool> {
+        let packet = format_valve_command(&kpa);
+        let mut s = lock(&self.state);
+        if s.latched {
+            return Ok(false);
+        }
+        match self.socket.send_to(packet.as_bytes(), self.robot) {
+            Err(e) if e.kind() != std::io::ErrorKind::ConnectionRefused => return Err(e),
+            _ => {}
+        }
+        s.last_kpa = kpa;
+        s.sent += 1;
+        Ok(true)
+    }
+
+    /// Sends the safe pressures once (send errors are ignored: there is nothing better to
+    /// do) and latches.
+    fn send_safe(&self) {
+        let kpa = vec![self.safe_kpa; self.n_joints];
+        let packet = format_valve_command(&kpa);
+        let mut s = lock(&self.state);
+        s.latched = true;
+        let _ = self.socket.send_to(packet.as_bytes(), self.robot);
+        s.last_kpa = kpa;
+        s.sent += 1;
+    }
+
+    fn sent(&self) -> u64 {
+        lock(&self.state).sent
     }
 }
 
@@ -104,6 +179,7 @@ enum Fault {
     Watchdog { silent_ms: u64, limit_ms: u64 },
     Malformed { count: u64, limit: u64, last_error: String },
     Interrupted,
+    Panicked { thread: &'static str, message: String },
     Io { during: &'static str, kind: std::io::ErrorKind, message: String },
     Stopped,
 }
@@ -116,6 +192,7 @@ impl Fault {
                 RobotError::Malformed { count, limit, last_error }
             }
             Fault::Interrupted => RobotError::Interrupted,
+            Fault::Panicked { thread, message } => RobotError::Panicked { thread, message },
             Fault::Io { during, kind, message } => {
                 RobotError::Io { during, source: std::io::Error::new(kind, message) }
             }
@@ -139,8 +216,6 @@ struct Ctl {
     fault: Option<Fault>,
     timing: TimingStats,
     jitter_sum_ms: f64,
-    last_valves_kpa: Vec<[f64; 2]>,
-    packets_sent: u64,
 }
 
 #[derive(Debug)]
@@ -148,6 +223,9 @@ struct Shared {
     ctl: Mutex<Ctl>,
     cv: Condvar,
     stop: AtomicBool,
+    /// Test hook: the control thread panics at its next command.
+    #[cfg(test)]
+    inject_panic: AtomicBool,
 }
 
 /// Everything the control thread needs, fixed at start.
@@ -156,18 +234,10 @@ struct Plan {
     n_joints: usize,
     active: [usize; N_JOINTS],
     inactive_kpa: [f64; 2],
-    safe_kpa: [f64; 2],
     period: Duration,
     grace: Duration,
     watchdog: Duration,
     malformed_limit: u64,
-    robot: SocketAddr,
-}
-
-impl Plan {
-    fn safe_packet(&self) -> String {
-        format_valve_command(&vec![self.safe_kpa; self.n_joints])
-    }
 }
 
 /// The robot with its sockets bound but nothing started or sent: lets a caller learn the
@@ -210,13 +280,18 @@ impl BoundAffetto {
             n_joints: c.n_joints,
             active: c.active_joints,
             inactive_kpa: c.inactive_pressure_kpa,
-            safe_kpa: c.safe_pressure_kpa,
             period: Duration::from_secs_f64(1.0 / c.control_hz),
             grace: Duration::from_secs_f64(0.25 / c.control_hz),
             watchdog: Duration::from_millis(c.watchdog_ms),
             malformed_limit: c.malformed_limit,
-            robot: self.addrs.robot,
         };
+        let valves = Arc::new(Valves {
+            socket: self.command,
+            robot: self.addrs.robot,
+            safe_kpa: c.safe_pressure_kpa,
+            n_joints: c.n_joints,
+            state: Mutex::new(ValveState::default()),
+        });
         let pid = AffettoPid::new(
             std::array::from_fn(|i| PidGains::new(c.pid.kp[i], c.pid.kd[i], c.pid.ki[i])),
             c.pid.stiffness_kpa,
@@ -234,13 +309,13 @@ impl BoundAffetto {
                 fault: None,
                 timing: TimingStats::default(),
                 jitter_sum_ms: 0.0,
-                last_valves_kpa: Vec::new(),
-                packets_sent: 0,
             }),
             cv: Condvar::new(),
             stop: AtomicBool::new(false),
+            #[cfg(test)]
+            inject_panic: AtomicBool::new(false),
         });
-        let abort = AbortHandle(Arc::new(AtomicBool::new(false)));
+        let abort = AbortHandle { flag: Arc::new(AtomicBool::new(false)), valves };
         let camera = self.camera.map(Arc::new);
         let control = {
             let shared = Arc::clone(&shared);
@@ -248,9 +323,8 @@ impl BoundAffetto {
             let abort = abort.clone();
             let camera = camera.clone();
             let plan = plan.clone();
-            let socket = self.command;
             std::thread::Builder::new().name("affetto-control".into()).spawn(move || {
-                control_loop(&plan, pid, &socket, &shared, &sensors, &abort, camera.as_deref())
+                control_thread(&plan, pid, &shared, &sensors, &abort, camera.as_deref());
             })
         }
         .map_err(|source| ConfigError::Thread { what: "control", source })?;
@@ -310,29 +384,51 @@ fn measured(sensors: &Mutex<SensorShared>, active: &[usize; N_JOINTS]) -> Joints
     Joints(std::array::from_fn(|i| st.get(active[i]).map_or(f64::NAN, |j| j.q_pct)))
 }
 
-fn send_safe(plan: &Plan, socket: &UdpSocket, shared: &Shared) {
-    let packet = plan.safe_packet();
-    for _ in 0..SAFE_REPEATS {
-        let _ = socket.send_to(packet.as_bytes(), plan.robot);
-    }
-    let mut c = lock(&shared.ctl);
-    c.last_valves_kpa = vec![plan.safe_kpa; plan.n_joints];
-    c.packets_sent += SAFE_REPEATS as u64;
-}
-
-fn control_loop(
+/// The control thread: the loop, then — however it ended, a panic included — the safe
+/// pressures (on a normal stop only if anything was ever sent) and the fault for the caller.
+fn control_thread(
     plan: &Plan,
-    mut pid: AffettoPid,
-    socket: &UdpSocket,
+    pid: AffettoPid,
     shared: &Shared,
     sensors: &Mutex<SensorShared>,
     abort: &AbortHandle,
     camera: Option<&CameraFeed>,
 ) {
+    let valves = &abort.valves;
+    let mut fault = Fault::Stopped;
+    if let Some(message) =
+        catch_panic(|| fault = control_loop(plan, pid, shared, sensors, abort, camera))
+    {
+        fault = Fault::Panicked { thread: "control", message };
+    }
+    let send = fault != Fault::Stopped || valves.sent() > 0;
+    if send {
+        valves.send_safe();
+    }
+    {
+        let mut c = lock(&shared.ctl);
+        c.fault = Some(fault);
+        shared.cv.notify_all();
+    }
+    if send {
+        for _ in 1..SAFE_REPEATS {
+            std::thread::sleep(SAFE_SPACING);
+            valves.send_safe();
+        }
+    }
+}
+
+fn control_loop(
+    plan: &Plan,
+    mut pid: AffettoPid,
+    shared: &Shared,
+    sensors: &Mutex<SensorShared>,
+    abort: &AbortHandle,
+    camera: Option<&CameraFeed>,
+) -> Fault {
     let t0 = Instant::now();
     let mut n: u64 = 0;
-    let mut ever_sent = false;
-    let fault = loop {
+    loop {
         n += 1;
         let deadline = t0 + plan.period.mul_f64(n as f64);
         let now = Instant::now();
@@ -369,6 +465,12 @@ fn control_loop(
                     last_error: s.last_error.clone().unwrap_or_default(),
                 };
             }
+            if let Some(message) = s.panic.clone() {
+                break Fault::Panicked { thread: "sensory", message };
+            }
+            if let Some(message) = camera.and_then(CameraFeed::panicked) {
+                break Fault::Panicked { thread: "camera", message };
+            }
             let st = s.estimator.state();
             let q = Joints(std::array::from_fn(|i| st[plan.active[i]].q_pct));
             let dq = Joints(std::array::from_fn(|i| st[plan.active[i]].dq_pct_s));
@@ -403,15 +505,20 @@ fn control_loop(
         };
         // 4. PID and send (only once the caller has commanded something)
         let Some(target) = target else { continue };
+        #[cfg(test)]
+        if shared.inject_panic.load(Ordering::SeqCst) {
+            panic!("injected panic in the control thread (test)");
+        }
         let valves = pid.update(&target, &Joints::splat(0.0), &joints, &dq);
         let mut all = vec![plan.inactive_kpa; plan.n_joints];
         for (i, &j) in plan.active.iter().enumerate() {
             all[j] = valves[i];
         }
-        let packet = format_valve_command(&all);
-        if let Err(e) = socket.send_to(packet.as_bytes(), plan.robot) {
-            // A refused send on loopback (nobody listening yet) is not fatal; others are.
-            if e.kind() != std::io::ErrorKind::ConnectionRefused {
+        match abort.valves.send_command(all) {
+            Ok(true) => {}
+            // the safe pressures went out (an abort from another thread) since the check above
+            Ok(false) => break Fault::Interrupted,
+            Err(e) => {
                 break Fault::Io {
                     during: "sending valve commands",
                     kind: e.kind(),
@@ -419,18 +526,7 @@ fn control_loop(
                 };
             }
         }
-        ever_sent = true;
-        let mut c = lock(&shared.ctl);
-        c.last_valves_kpa = all;
-        c.packets_sent += 1;
-    };
-    // Safe pressures on every way out (also a normal stop, if anything was ever sent).
-    if ever_sent || fault != Fault::Stopped {
-        send_safe(plan, socket, shared);
     }
-    let mut c = lock(&shared.ctl);
-    c.fault = Some(fault);
-    shared.cv.notify_all();
 }
 
 impl AffettoRobot {
@@ -459,7 +555,8 @@ impl AffettoRobot {
         Self::bind(config)?.start()
     }
 
-    /// A handle that stops the robot safely from another thread (Ctrl-C).
+    /// A handle that stops the robot safely from another thread (a signal handler, a panic
+    /// hook).
     pub fn abort_handle(&self) -> AbortHandle {
         self.abort.clone()
     }
@@ -476,12 +573,12 @@ impl AffettoRobot {
 
     /// The last valve packet sent, `[ca, cb]` kPa per joint (empty before the first).
     pub fn last_valves_kpa(&self) -> Vec<[f64; 2]> {
-        lock(&self.shared.ctl).last_valves_kpa.clone()
+        lock(&self.abort.valves.state).last_kpa.clone()
     }
 
-    /// Valve packets sent.
+    /// Valve packets sent (the safe pressures' repeats included).
     pub fn packets_sent(&self) -> u64 {
-        lock(&self.shared.ctl).packets_sent
+        self.abort.valves.sent()
     }
 
     /// Stops the control thread (it sends the safe pressures if it ever sent anything) and
@@ -595,7 +692,9 @@ impl Robot for AffettoRobot {
 mod tests {
 
     use super::*;
+    use crate::virtual_robot::{VirtualAffetto, VirtualConfig};
     use proptest::prelude::*;
+    use purkinje_arm::SimArm;
 
     #[test]
     fn regression_watchdog_silence_reported_above_the_limit() {
@@ -625,6 +724,113 @@ mod tests {
                 prop_assert!(out.max_abs_diff(&p) <= s + 1e-9);
             }
         }
+    }
+
+    const SAFE: [f64; 2] = [120.0, 120.0];
+
+    /// A virtual Affetto and a driver connected to it on loopback ephemeral ports.
+    fn loopback_pair(watchdog_ms: u64) -> (VirtualAffetto, AffettoRobot) {
+        let vcfg = VirtualConfig { listen: "127.0.0.1:0".into(), ..VirtualConfig::default() };
+        let virt = VirtualAffetto::spawn(&vcfg, SimArm::default_with_seed(7)).expect("virtual");
+        let cfg = AffettoConfig {
+            listen: "127.0.0.1:0".into(),
+            robot: virt.listen_addr().to_string(),
+            safe_pressure_kpa: SAFE,
+            watchdog_ms,
+            startup_timeout_ms: 1500,
+            ..AffettoConfig::default()
+        };
+        let bound = AffettoRobot::bind(&cfg).expect("bind");
+        virt.set_sensory_to(bound.listen_addr());
+        (virt, bound.start().expect("start"))
+    }
+
+    fn is_safe(valves: &[[f64; 2]]) -> bool {
+        !valves.is_empty() && valves.iter().flatten().all(|p| (p - SAFE[0]).abs() <= 600.0 / 255.0)
+    }
+
+    /// Steps until the robot fails (at most 2 s) and returns the error.
+    fn step_until_error(robot: &mut AffettoRobot) -> RobotError {
+        let start = Instant::now();
+        loop {
+            match robot.step(Joints::splat(60.0)) {
+                Ok(_) => assert!(start.elapsed() < Duration::from_secs(2), "never stopped"),
+                Err(e) => return e,
+            }
+        }
+    }
+
+    /// Waits (at most 1 s) until the virtual robot holds the safe pressures.
+    fn virtual_robot_is_safe(virt: &VirtualAffetto) -> bool {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(1) {
+            if is_safe(&virt.stats().valves_kpa) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        false
+    }
+
+    /// A panic in the control thread (a bug in the PID, say) sends the safe pressures, and
+    /// the caller gets an error naming the thread instead of a robot left at its last command.
+    #[test]
+    fn loopback_control_thread_panic_sends_the_safe_pressures() {
+        let (virt, mut robot) = loopback_pair(200);
+        robot.hold(Joints::splat(60.0), 5).expect("drive");
+        assert!(!is_safe(&robot.last_valves_kpa()), "PID commands went out first");
+        let sent_before = robot.packets_sent();
+        robot.shared.inject_panic.store(true, Ordering::SeqCst);
+        let err = step_until_error(&mut robot);
+        match &err {
+            RobotError::Panicked { thread, message } => {
+                assert_eq!(*thread, "control");
+                assert!(message.contains("injected panic"), "{message}");
+            }
+            e => panic!("expected the control thread's panic, got {e}"),
+        }
+        assert!(err.to_string().contains("control thread panicked"), "{err}");
+        assert!(virtual_robot_is_safe(&virt), "{:?}", virt.stats().valves_kpa);
+        // the error persists; once the repeats are done, nothing else was sent
+        assert!(matches!(robot.step(Joints::home()), Err(RobotError::Panicked { .. })));
+        robot.stop_threads(); // waits for the repeats
+        let sent = robot.packets_sent();
+        assert_eq!(sent, sent_before + SAFE_REPEATS as u64, "the safe pressures, repeated");
+        std::thread::sleep(Duration::from_millis(50));
+        let stats = virt.stats();
+        assert!(is_safe(&stats.valves_kpa), "{:?}", stats.valves_kpa);
+        assert_eq!(stats.valve_packets, sent, "{stats:?}");
+    }
+
+    /// A panic in the sensory thread stops the robot at once, long before the watchdog.
+    #[test]
+    fn loopback_sensory_thread_panic_stops_the_robot_before_the_watchdog() {
+        let (virt, mut robot) = loopback_pair(5000);
+        robot.hold(Joints::splat(60.0), 3).expect("drive");
+        let start = Instant::now();
+        lock(&robot.receiver.shared).inject_panic = true;
+        let err = step_until_error(&mut robot);
+        assert!(matches!(err, RobotError::Panicked { thread: "sensory", .. }), "{err}");
+        assert!(start.elapsed() < Duration::from_secs(1), "{:?}", start.elapsed());
+        assert!(virtual_robot_is_safe(&virt), "{:?}", virt.stats().valves_kpa);
+    }
+
+    /// An abort sends the safe pressures from the calling thread at once, and no PID command
+    /// the control thread computed meanwhile can follow them.
+    #[test]
+    fn loopback_abort_sends_at_once_and_latches() {
+        let (virt, mut robot) = loopback_pair(200);
+        robot.hold(Joints::splat(60.0), 3).expect("drive");
+        let sent = robot.packets_sent();
+        let abort = robot.abort_handle();
+        abort.abort();
+        assert!(is_safe(&robot.last_valves_kpa()));
+        assert_eq!(robot.packets_sent(), sent + 1, "sent from the calling thread");
+        assert!(abort.valves.send_command(vec![[300.0, 300.0]; 13]).is_ok_and(|sent| !sent));
+        assert!(matches!(step_until_error(&mut robot), RobotError::Interrupted));
+        assert!(virtual_robot_is_safe(&virt));
+        drop(robot);
+        assert!(is_safe(&virt.stats().valves_kpa));
     }
 
     #[test]

@@ -12,8 +12,9 @@
 //! - [`AffettoRobot`]: a [`purkinje_core::Robot`] — a control thread runs Affetto's PID
 //!   (`purkinje_arm::pid::AffettoPid`) at 30 Hz on the wall clock; safety: commands clamped to
 //!   5–95 % (optional per-tick rate limit), a watchdog (no sensory packet for 200 ms), an abort
-//!   handle for Ctrl-C, malformed packets counted and dropped (too many in a row stop the run);
-//!   every stop sends the configured safe pressures.
+//!   handle for signal handlers, malformed packets counted and dropped (too many in a row stop
+//!   the run); every stop — a fault, an abort, a shutdown, a drop, a panic in any of its
+//!   threads — sends the configured safe pressures, repeated over 100 ms.
 //! - [`SensoryMonitor`]: listen-only view of a robot's sensory stream.
 //! - [`VirtualAffetto`]: the simulated arm served in real time behind the same protocol, so
 //!   the whole path runs on loopback.

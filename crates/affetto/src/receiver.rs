@@ -26,10 +26,32 @@ pub(crate) struct SensorShared {
     pub malformed: u64,
     pub malformed_in_a_row: u64,
     pub last_error: Option<String>,
+    /// Set when the receiving thread panicked (a bug): the control thread then stops the
+    /// robot safely instead of waiting for the watchdog.
+    pub panic: Option<String>,
+    /// Test hook: the receiving thread panics at its next packet.
+    #[cfg(test)]
+    pub inject_panic: bool,
 }
 
 pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The message of a caught panic (its `&str` or `String` payload).
+pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
+/// Runs a driver thread's `body`; a panic is caught and its message returned, so the thread
+/// that owns the robot's safety (the control thread) learns of it instead of the thread
+/// silently vanishing.
+pub(crate) fn catch_panic(body: impl FnOnce()) -> Option<String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)).err().map(|p| panic_message(&*p))
 }
 
 /// A running sensory receiver.
@@ -63,14 +85,21 @@ impl Receiver {
             malformed: 0,
             malformed_in_a_row: 0,
             last_error: None,
+            panic: None,
+            #[cfg(test)]
+            inject_panic: false,
         }));
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
             let shared = Arc::clone(&shared);
             let stop = Arc::clone(&stop);
-            std::thread::Builder::new()
-                .name("affetto-sensory".into())
-                .spawn(move || receive_loop(&socket, n_joints, &shared, &stop))?
+            std::thread::Builder::new().name("affetto-sensory".into()).spawn(move || {
+                if let Some(message) =
+                    catch_panic(|| receive_loop(&socket, n_joints, &shared, &stop))
+                {
+                    lock(&shared).panic = Some(message);
+                }
+            })?
         };
         Ok(Self { shared, stop, thread: Some(thread), local })
     }
@@ -136,6 +165,10 @@ fn receive_loop(
         };
         let parsed = parse_sensory(&buf[..n], n_joints);
         let mut s = lock(shared);
+        #[cfg(test)]
+        if s.inject_panic {
+            panic!("injected panic in the sensory thread (test)");
+        }
         s.received += 1;
         match parsed {
             Ok(packet) => {

@@ -278,6 +278,60 @@ mod loopback {
         }));
     }
 
+    /// A stage that drives the robot, then fails: `?` returns early and drops the robot.
+    fn drive_then_fail(mut robot: AffettoRobot) -> Result<(), String> {
+        robot.hold(Joints::splat(62.0), 5).map_err(|e| e.to_string())?;
+        Err("a later stage failed".to_string())?;
+        robot.shutdown();
+        Ok(())
+    }
+
+    /// The last valve packet of a PID run is not the safe pressures, so each check below can
+    /// fail.
+    fn assert_driving(virt: &VirtualAffetto) {
+        let v = virt.stats().valves_kpa;
+        assert!(v.iter().any(|v| (v[0] - SAFE[0]).abs() > 3.0), "still safe: {v:?}");
+    }
+
+    #[test]
+    fn loopback_dropping_the_robot_on_an_error_path_sends_safe_pressures() {
+        let _serial = serial();
+        let (virt, mut robot) = pair(6, config(), VirtualConfig::default());
+        robot.hold(Joints::splat(62.0), 5).unwrap();
+        assert_driving(&virt);
+        let sent = virt.stats().valve_packets;
+        assert_eq!(drive_then_fail(robot), Err("a later stage failed".to_string()));
+        assert!(
+            wait_until(Duration::from_millis(500), || {
+                let s = virt.stats();
+                s.valve_packets >= sent + 5 + 6
+                    && s.valves_kpa.iter().all(|v| (v[0] - SAFE[0]).abs() < 3.0)
+            }),
+            "{:?}",
+            virt.stats()
+        );
+    }
+
+    #[test]
+    fn loopback_a_panic_unwinding_past_the_robot_sends_safe_pressures() {
+        let _serial = serial();
+        let (virt, mut robot) = pair(7, config(), VirtualConfig::default());
+        robot.hold(Joints::splat(62.0), 5).unwrap();
+        assert_driving(&virt);
+        let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+            robot.hold(Joints::splat(62.0), 2).unwrap();
+            panic!("a bug in the caller");
+        }));
+        assert!(caught.is_err());
+        assert!(
+            wait_until(Duration::from_millis(500), || {
+                virt.stats().valves_kpa.iter().all(|v| (v[0] - SAFE[0]).abs() < 3.0)
+            }),
+            "{:?}",
+            virt.stats().valves_kpa
+        );
+    }
+
     /// A fake robot: streams the given packets at ~100 Hz to `to` until told to stop.
     fn fake_stream(
         to: SocketAddr,

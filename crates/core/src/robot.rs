@@ -48,9 +48,17 @@ pub enum RobotError {
         /// What was wrong with the last one.
         last_error: String,
     },
-    /// The run was interrupted (Ctrl-C or an abort request).
-    #[error("run interrupted by the user")]
+    /// The run was interrupted (Ctrl-C, SIGTERM, SIGHUP or another abort request).
+    #[error("run interrupted (Ctrl-C or a stop signal)")]
     Interrupted,
+    /// A thread of the robot's driver panicked (a bug); the driver stopped the robot.
+    #[error("the robot driver's {thread} thread panicked ({message}); the robot was stopped")]
+    Panicked {
+        /// Which thread ("control", "sensory", "camera").
+        thread: &'static str,
+        /// The panic's message.
+        message: String,
+    },
     /// A transport failure (socket, file).
     #[error("robot I/O failed during {during}: {source}")]
     Io {
