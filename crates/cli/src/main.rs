@@ -89,7 +89,9 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {}", describe(&err));
+            // not eprintln!: after SIGHUP the terminal may be gone, and it would panic
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr().lock(), "error: {}", describe(&err));
             ExitCode::FAILURE
         }
     }

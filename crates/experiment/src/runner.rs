@@ -16,6 +16,7 @@
 //! exactly, then continues from the saved [`LoopState`].
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use purkinje_arm::SimArm;
@@ -128,6 +129,10 @@ pub struct RunOptions {
     /// Testing aid: stop every job after this many completed training steps as if killed
     /// (the run fails with [`ExperimentError::Interrupted`] and can be resumed).
     pub stop_after_steps: Option<usize>,
+    /// Set from outside (a stop signal: SIGTERM, Ctrl-C) to stop: every job finishes and
+    /// saves the training step in progress, starts no other, and the run fails with
+    /// [`ExperimentError::Interrupted`] (resumable, at most the steps in progress lost).
+    pub cancel: Option<Arc<AtomicBool>>,
 }
 
 /// What the runner reports while it works.
@@ -183,7 +188,7 @@ pub enum ExperimentError {
         /// The error.
         message: String,
     },
-    /// Stopped on purpose after a number of steps (`stop_after_steps`), as if killed.
+    /// Stopped on purpose after a number of steps (`stop_after_steps` or `cancel`).
     #[error("stopped after {0} training steps (resume with --resume)")]
     Interrupted(usize),
     /// A stage failed.
@@ -590,6 +595,7 @@ struct JobContext<'a> {
     source: &'a RobotSource,
     out_dir: &'a Path,
     stop_after: Option<usize>,
+    cancel: Option<&'a AtomicBool>,
     events: &'a (dyn Fn(Event) + Sync),
 }
 
@@ -647,7 +653,9 @@ fn run_job(
             None => {}
         }
         while !lp.is_done() {
-            if cx.stop_after.is_some_and(|n| lp.state().step >= n) {
+            if cx.stop_after.is_some_and(|n| lp.state().step >= n)
+                || cx.cancel.is_some_and(|c| c.load(Ordering::SeqCst))
+            {
                 return Err(ExperimentError::Interrupted(lp.state().step));
             }
             let out = lp.step(robot, |p| ik.joints(p)).map_err(lerr)?;
@@ -732,6 +740,7 @@ fn run_inner(
             source: &opts.robot,
             out_dir: dir,
             stop_after: opts.stop_after_steps,
+            cancel: opts.cancel.as_deref(),
             events,
         };
         let job = |c: &ConditionConfig| {

@@ -41,6 +41,7 @@ fn run(out: &std::path::Path, cache: Option<&std::path::Path>) -> ExperimentOutp
         force: false,
         threads: Some(2),
         stop_after_steps: None,
+        cancel: None,
     };
     run_experiment(&cfg, &opts, &|_| {}).unwrap()
 }

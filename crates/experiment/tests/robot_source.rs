@@ -74,6 +74,7 @@ fn opts(dir: &std::path::Path, robot: RobotSource) -> RunOptions {
         force: false,
         threads: Some(2),
         stop_after_steps: None,
+        cancel: None,
     }
 }
 

@@ -114,7 +114,7 @@ fn serve(a: ServeArgs, out: &Output) -> anyhow::Result<()> {
         camera_to: a.camera_to,
         ..VirtualConfig::default()
     };
-    robot_args::install_ctrl_c();
+    robot_args::install_stop_signals();
     let virt = VirtualAffetto::spawn(&config, SimArm::default_with_seed(a.seed))
         .context("cannot start the virtual Affetto")?;
     out.info(format!(
@@ -195,7 +195,7 @@ fn monitor(a: MonitorArgs, out: &Output) -> anyhow::Result<()> {
     } else if a.virtual_robot {
         config.listen = "127.0.0.1:0".into();
     }
-    robot_args::install_ctrl_c();
+    robot_args::install_stop_signals();
     let monitor = SensoryMonitor::open(&config)?;
     let listen = monitor.local_addr();
     let _virt = if a.virtual_robot {

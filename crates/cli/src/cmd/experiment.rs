@@ -12,7 +12,7 @@ use purkinje_experiment::config::ExperimentConfig;
 use purkinje_experiment::runner::{Event, RobotSource, RunOptions, run_experiment};
 use purkinje_experiment::summary::{Summary, summarize};
 
-use crate::cmd::robot_args::{RobotArgs, RobotKind};
+use crate::cmd::robot_args::{self, RobotArgs, RobotKind};
 use crate::output::Output;
 
 /// Arguments of `purkinje experiment`.
@@ -126,6 +126,9 @@ pub fn execute(
         anyhow::ensure!(n >= 1, "--threads must be at least 1, got {n}");
     }
     let start = Instant::now();
+    // a stop signal finishes the training steps in progress, then stops (--resume continues)
+    robot_args::set_resumable();
+    robot_args::install_stop_signals();
     let (cfg, robot) = robot_source(cfg, &common.robot, out)?;
     let cfg = &cfg;
     let opts = RunOptions {
@@ -136,6 +139,7 @@ pub fn execute(
         force: common.force,
         threads: common.threads,
         stop_after_steps: common.stop_after_steps,
+        cancel: Some(robot_args::cancel_flag()),
     };
     let multi = MultiProgress::new();
     if out.quiet {
@@ -191,7 +195,7 @@ pub fn execute(
             }
         }
     };
-    let output = run_experiment(cfg, &opts, &events)?;
+    let output = run_experiment(cfg, &opts, &events).map_err(robot_args::stop_context)?;
     if let Some(b) = stage_bar.lock().ok().and_then(|mut b| b.take()) {
         b.finish_and_clear();
     }

@@ -4,12 +4,24 @@
 //! - `sim` (default): the simulated arm, seeded by `--robot-seed`; `--robot-config` is an
 //!   optional TOML file of `SimArmParams` (missing keys keep their defaults).
 //! - `affetto`: a real (or virtual) Affetto over UDP; `--robot-config` is the TOML robot
-//!   config (`purkinje affetto config` prints the default). Ctrl-C sends the safe pressures
-//!   and stops the run with "run interrupted by the user"; a second Ctrl-C exits at once.
+//!   config (`purkinje affetto config` prints the default).
+//!
+//! **Stop signals.** Connecting to Affetto installs (once per process, see
+//! [`install_stop_signals`]) one handler for Ctrl-C (SIGINT), SIGTERM and SIGHUP — what
+//! `systemctl stop`, `docker stop`, `timeout`, Slurm's `scancel` and a dropped ssh session
+//! send. The first signal sends every connected robot its safe pressures at once (the driver
+//! repeats them over 100 ms and sends nothing else after), says so on stderr, and the command
+//! ends with a non-zero exit as soon as it next needs the robot (at most [`STOP_GRACE`]
+//! later); a second signal exits at once with status 128 + the signal's number. Under
+//! `nohup` SIGHUP stays ignored. A panic anywhere in the process also sends the safe
+//! pressures (a panic hook). `run` and `experiment` install the same handler on the
+//! simulated arm: every job finishes and saves its training step in progress, then the
+//! command exits with the `--resume` hint.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Mutex, OnceLock};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::{Arc, LazyLock, Mutex, OnceLock, PoisonError, TryLockError};
+use std::time::Duration;
 
 use anyhow::Context as _;
 use purkinje_affetto::{AbortHandle, AffettoConfig, AffettoRobot, CameraKind};
@@ -88,7 +100,7 @@ impl RobotArgs {
         }
     }
 
-    /// Connects to Affetto (validating the config first) and routes Ctrl-C to it.
+    /// Connects to Affetto (validating the config first) and routes the stop signals to it.
     pub fn open_affetto(&self) -> anyhow::Result<AffettoRobot> {
         connect(&self.affetto_config()?)
     }
@@ -97,48 +109,257 @@ impl RobotArgs {
 fn connect(config: &AffettoConfig) -> anyhow::Result<AffettoRobot> {
     let robot = AffettoRobot::connect(config)
         .with_context(|| format!("cannot connect to Affetto at {}", config.robot))?;
-    abort_on_ctrl_c(robot.abort_handle());
+    abort_on_stop_signal(robot.abort_handle());
     Ok(robot)
 }
 
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+/// How long a command may keep running after the first stop signal before the process exits
+/// anyway (with status 128 + the signal's number). Long enough to finish a training step on
+/// the simulated arm; shorter than the time `docker stop` (10 s) or Slurm (30 s) wait before
+/// SIGKILL. The robot is safe from the first moment: this only bounds the exit.
+pub const STOP_GRACE: Duration = Duration::from_secs(5);
+
+/// The first stop signal's number (0: none yet).
+static STOP_SIGNAL: AtomicI32 = AtomicI32::new(0);
+/// Set by the first stop signal; what the experiment runner checks between training steps.
+static CANCEL: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
+/// The connected robots' abort handles.
 static HANDLES: Mutex<Vec<AbortHandle>> = Mutex::new(Vec::new());
 static INSTALLED: OnceLock<bool> = OnceLock::new();
+/// The command saves its progress (`run`, `experiment`): the messages name `--resume`.
+static RESUMABLE: AtomicBool = AtomicBool::new(false);
 
-/// Installs (once per process) the Ctrl-C handler: the first Ctrl-C aborts every registered
-/// robot (each sends its safe pressures) and sets [`interrupted`]; a second one exits with
-/// status 130. Returns false when another handler was installed first.
-pub fn install_ctrl_c() -> bool {
+/// Installs (once per process) the stop-signal handler and the panic hook described in the
+/// module docs. Returns false when the signal handler could not be installed (then a signal
+/// ends the process without stopping the robot: the caller warns).
+pub fn install_stop_signals() -> bool {
     *INSTALLED.get_or_init(|| {
-        ctrlc::try_set_handler(|| {
-            if INTERRUPTED.swap(true, Ordering::SeqCst) {
-                eprintln!("error: interrupted twice, exiting");
-                std::process::exit(130);
+        install_panic_hook();
+        match platform::install(on_signal) {
+            Ok(()) => true,
+            Err(e) => {
+                say(&format!("warning: cannot handle stop signals ({e})"));
+                false
             }
-            eprintln!("interrupted: stopping the robot (Ctrl-C again to exit at once)");
-            let handles = HANDLES.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-            for h in handles.iter() {
-                h.abort();
-            }
-        })
-        .is_ok()
+        }
     })
 }
 
-/// Registers a robot's abort handle with the Ctrl-C handler (installing it if needed).
-pub fn abort_on_ctrl_c(handle: AbortHandle) {
-    if !install_ctrl_c() {
-        eprintln!(
-            "warning: a Ctrl-C handler is already installed; Ctrl-C will not stop the robot safely"
-        );
-    }
-    if INTERRUPTED.load(Ordering::SeqCst) {
-        handle.abort();
-    }
-    HANDLES.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(handle);
+/// Marks the command as resumable (`run`, `experiment`): the stop messages say `--resume`.
+pub fn set_resumable() {
+    RESUMABLE.store(true, Ordering::SeqCst);
 }
 
-/// True once Ctrl-C was pressed (after [`install_ctrl_c`]).
+/// Registers a robot's abort handle with the stop-signal handler (installing it if needed).
+pub fn abort_on_stop_signal(handle: AbortHandle) {
+    if !install_stop_signals() {
+        say("warning: Ctrl-C, SIGTERM and SIGHUP will not stop the robot safely");
+    }
+    let mut handles = HANDLES.lock().unwrap_or_else(PoisonError::into_inner);
+    if interrupted() {
+        handle.abort();
+    }
+    handles.push(handle);
+}
+
+/// True once a stop signal arrived (after [`install_stop_signals`]).
 pub fn interrupted() -> bool {
-    INTERRUPTED.load(Ordering::SeqCst)
+    CANCEL.load(Ordering::SeqCst)
+}
+
+/// The flag the first stop signal sets (for the experiment runner's `cancel`).
+pub fn cancel_flag() -> Arc<AtomicBool> {
+    Arc::clone(&CANCEL)
+}
+
+/// The first stop signal's name ("SIGTERM"), once one arrived.
+pub fn stop_signal() -> Option<&'static str> {
+    match STOP_SIGNAL.load(Ordering::SeqCst) {
+        0 => None,
+        sig => Some(platform::name(sig)),
+    }
+}
+
+/// After a stop signal, says which one stopped the experiment and, unless the error already
+/// does, that `--resume` continues it (the completed training steps are saved).
+pub fn stop_context(err: purkinje_experiment::runner::ExperimentError) -> anyhow::Error {
+    use purkinje_experiment::runner::ExperimentError;
+    match stop_signal() {
+        None => err.into(),
+        Some(sig) if matches!(err, ExperimentError::Interrupted(_)) => {
+            anyhow::Error::new(err).context(format!("stopped by {sig}"))
+        }
+        Some(sig) => anyhow::Error::new(err).context(format!(
+            "stopped by {sig}; the completed training steps are saved (resume with --resume)"
+        )),
+    }
+}
+
+/// Writes one line to stderr, ignoring failure: after SIGHUP the terminal may be gone, and
+/// `eprintln!` would panic.
+fn say(line: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
+}
+
+/// Sends every registered robot its safe pressures now. With `blocking` false (the panic
+/// hook) it gives up rather than wait for the list's lock, which the panicking thread may
+/// hold; registration holds it only for a push.
+fn abort_all(blocking: bool) {
+    let handles = if blocking {
+        HANDLES.lock().unwrap_or_else(PoisonError::into_inner)
+    } else {
+        match HANDLES.try_lock() {
+            Ok(h) => h,
+            Err(TryLockError::Poisoned(p)) => p.into_inner(),
+            Err(TryLockError::WouldBlock) => return,
+        }
+    };
+    for h in handles.iter() {
+        h.abort();
+    }
+}
+
+fn robots_registered() -> bool {
+    !HANDLES.lock().unwrap_or_else(PoisonError::into_inner).is_empty()
+}
+
+/// The handler, run on a normal thread (not in signal context) for each signal that arrives.
+fn on_signal(sig: i32) {
+    let name = platform::name(sig);
+    abort_all(true);
+    if STOP_SIGNAL.compare_exchange(0, sig, Ordering::SeqCst, Ordering::SeqCst).is_err() {
+        let first = stop_signal().unwrap_or(name);
+        say(&format!("error: {name} after {first}: exiting at once"));
+        std::process::exit(128 + sig);
+    }
+    CANCEL.store(true, Ordering::SeqCst);
+    let why = platform::describe(sig);
+    let again = format!("{name} again exits at once");
+    if robots_registered() {
+        say(&format!("{why}: stopping the robot (safe pressures sent; {again})"));
+    } else if RESUMABLE.load(Ordering::SeqCst) {
+        say(&format!("{why}: finishing the training steps in progress, then stopping ({again})"));
+    } else {
+        say(&format!("{why}: stopping ({again})"));
+    }
+    let spawned = std::thread::Builder::new().name("stop-grace".into()).spawn(move || {
+        std::thread::sleep(STOP_GRACE);
+        abort_all(true);
+        let kept = if RESUMABLE.load(Ordering::SeqCst) {
+            " (the step in progress is discarded; resume with --resume)"
+        } else {
+            ""
+        };
+        say(&format!(
+            "error: still running {} s after {name}: exiting now{kept}",
+            STOP_GRACE.as_secs()
+        ));
+        std::process::exit(128 + sig);
+    });
+    if spawned.is_err() {
+        say(&format!("error: {name}: exiting now"));
+        std::process::exit(128 + sig);
+    }
+}
+
+/// A panic anywhere (a bug) sends the safe pressures before the default hook prints it, so
+/// the robot is safe even if the panic does not unwind past the robot (another thread) or
+/// the binary was built with `panic = "abort"`.
+fn install_panic_hook() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        abort_all(false);
+        default(info);
+    }));
+}
+
+#[cfg(unix)]
+mod platform {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+
+    /// Starts the thread that runs `handler` for each SIGINT, SIGTERM and SIGHUP (SIGHUP only
+    /// if it was not ignored at start, as `nohup` does).
+    pub fn install(handler: fn(i32)) -> std::io::Result<()> {
+        let mut wanted = vec![SIGINT, SIGTERM];
+        if !ignored_at_start(SIGHUP) {
+            wanted.push(SIGHUP);
+        }
+        let mut signals = signal_hook::iterator::Signals::new(&wanted)?;
+        std::thread::Builder::new().name("stop-signals".into()).spawn(move || {
+            for sig in signals.forever() {
+                handler(sig);
+            }
+        })?;
+        Ok(())
+    }
+
+    pub fn name(sig: i32) -> &'static str {
+        signal_hook::low_level::signal_name(sig).unwrap_or("a stop signal")
+    }
+
+    /// What the signal usually means, for the message.
+    pub fn describe(sig: i32) -> &'static str {
+        match sig {
+            SIGINT => "interrupted (Ctrl-C, SIGINT)",
+            SIGTERM => "terminated (SIGTERM)",
+            SIGHUP => "hung up (SIGHUP: the terminal or ssh session closed)",
+            _ => "stop signal",
+        }
+    }
+
+    /// True when `sig` was ignored when the process started (`nohup` ignores SIGHUP): read
+    /// from the `SigIgn` mask of /proc/self/status on Linux; false elsewhere.
+    pub fn ignored_at_start(sig: i32) -> bool {
+        std::fs::read_to_string("/proc/self/status").is_ok_and(|s| ignored_in_status(&s, sig))
+    }
+
+    /// Whether the `SigIgn:` hex mask of a /proc status text has `sig`'s bit.
+    pub fn ignored_in_status(status: &str, sig: i32) -> bool {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("SigIgn:"))
+            .and_then(|mask| u64::from_str_radix(mask.trim(), 16).ok())
+            .is_some_and(|mask| (1..=64).contains(&sig) && mask & (1 << (sig - 1)) != 0)
+    }
+}
+
+#[cfg(not(unix))]
+mod platform {
+    /// Ctrl-C only (the `ctrlc` crate).
+    pub fn install(handler: fn(i32)) -> Result<(), ctrlc::Error> {
+        ctrlc::try_set_handler(move || handler(2))
+    }
+
+    pub fn name(_sig: i32) -> &'static str {
+        "Ctrl-C"
+    }
+
+    pub fn describe(_sig: i32) -> &'static str {
+        "interrupted (Ctrl-C)"
+    }
+}
+
+#[cfg(all(test, unix))]
+mod tests {
+    use super::platform;
+
+    #[test]
+    fn signal_names_and_descriptions() {
+        assert_eq!(platform::name(signal_hook::consts::SIGTERM), "SIGTERM");
+        assert_eq!(platform::name(signal_hook::consts::SIGHUP), "SIGHUP");
+        assert!(platform::describe(signal_hook::consts::SIGHUP).contains("ssh"));
+    }
+
+    #[test]
+    fn nohup_is_read_from_the_ignored_mask() {
+        // what /proc/self/status shows under `nohup` (SIGHUP = 1 ignored) and without it
+        let nohup = "Name:\tpurkinje\nSigBlk:\t0000000000000000\nSigIgn:\t0000000000000001\n";
+        assert!(platform::ignored_in_status(nohup, signal_hook::consts::SIGHUP));
+        assert!(!platform::ignored_in_status(nohup, signal_hook::consts::SIGTERM));
+        let plain = "SigIgn:\t0000000000001000\n"; // SIGPIPE (13) only
+        assert!(!platform::ignored_in_status(plain, signal_hook::consts::SIGHUP));
+        assert!(platform::ignored_in_status(plain, 13));
+        assert!(!platform::ignored_in_status("no mask here", 1));
+    }
 }
