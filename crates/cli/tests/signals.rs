@@ -5,7 +5,8 @@
 //! checks what the robot last received and how soon after the signal. On the simulated arm,
 //! SIGTERM during `run` saves the training step in progress and `--resume` continues.
 //!
-//! Tests that open sockets are named `loopback_*` (nextest runs them one at a time).
+//! Tests that open sockets are named `loopback_*`, those that time the exit `realtime_*`
+//! (nextest runs them one at a time).
 
 #![cfg(unix)]
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
@@ -340,7 +341,7 @@ fn start_long_babbling(dir: &Path) -> Running {
 /// A second signal exits at once, with status 128 + its number, while the first was still
 /// waiting for a step boundary.
 #[test]
-fn a_second_signal_exits_at_once() {
+fn realtime_a_second_signal_exits_at_once() {
     let dir = tempfile::tempdir().unwrap();
     let mut run = start_long_babbling(dir.path());
     run.signal(Signal::SIGTERM);
@@ -358,7 +359,7 @@ fn a_second_signal_exits_at_once() {
 /// One signal never leaves the process running for longer than the grace period: where no
 /// step boundary comes, it exits after it, saying that the step in progress is discarded.
 #[test]
-fn a_stop_signal_exits_after_the_grace_period_at_most() {
+fn realtime_a_stop_signal_exits_after_the_grace_period_at_most() {
     let dir = tempfile::tempdir().unwrap();
     let mut run = start_long_babbling(dir.path());
     run.signal(Signal::SIGTERM);

@@ -344,6 +344,36 @@ mod platform {
 mod tests {
     use super::platform;
 
+    /// A panic on a thread that does not own the robot (so no unwinding drops it) still stops
+    /// the robot: the panic hook sends the safe pressures.
+    #[test]
+    fn loopback_a_panic_anywhere_stops_the_registered_robots() {
+        use purkinje_affetto::{AffettoConfig, AffettoRobot, VirtualAffetto, VirtualConfig};
+        use purkinje_core::{Joints, Robot, RobotError};
+        let vcfg = VirtualConfig { listen: "127.0.0.1:0".into(), ..VirtualConfig::default() };
+        let virt = VirtualAffetto::spawn(&vcfg, purkinje_arm::SimArm::default_with_seed(1))
+            .expect("virtual Affetto");
+        let cfg = AffettoConfig {
+            listen: "127.0.0.1:0".into(),
+            robot: virt.listen_addr().to_string(),
+            safe_pressure_kpa: [120.0, 120.0],
+            ..AffettoConfig::default()
+        };
+        let bound = AffettoRobot::bind(&cfg).expect("bind");
+        virt.set_sensory_to(bound.listen_addr());
+        let mut robot = bound.start().expect("start");
+        super::abort_on_stop_signal(robot.abort_handle());
+        robot.hold(Joints::splat(60.0), 3).expect("drive");
+        assert!(!robot.abort_handle().is_aborted());
+        let bug = std::thread::spawn(|| panic!("a bug on another thread")).join();
+        assert!(bug.is_err());
+        assert!(robot.abort_handle().is_aborted(), "the panic hook did not stop the robot");
+        let safe = robot.last_valves_kpa();
+        assert!(safe.iter().flatten().all(|p| (p - 120.0).abs() < 3.0), "{safe:?}");
+        let err = (0..5).find_map(|_| robot.step(Joints::splat(60.0)).err());
+        assert!(matches!(err, Some(RobotError::Interrupted)), "{err:?}");
+    }
+
     #[test]
     fn signal_names_and_descriptions() {
         assert_eq!(platform::name(signal_hook::consts::SIGTERM), "SIGTERM");
