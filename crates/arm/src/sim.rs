@@ -283,6 +283,7 @@ impl SimArm {
         let s = &self.sensors;
         std::array::from_fn(|i| JointTelemetry {
             index: AFFETTO_ARM_INDICES[i],
+            arm_joint: Some(i),
             raw_q_pct: s.raw_q[i],
             raw_dq_pct_s: s.raw_dq[i],
             raw_pa_kpa: s.raw_p[i][0],

@@ -48,9 +48,17 @@ pub enum RobotError {
         /// What was wrong with the last one.
         last_error: String,
     },
-    /// The run was interrupted (Ctrl-C or an abort request).
-    #[error("run interrupted by the user")]
+    /// The run was interrupted (Ctrl-C, SIGTERM, SIGHUP or another abort request).
+    #[error("run interrupted (Ctrl-C or a stop signal)")]
     Interrupted,
+    /// A thread of the robot's driver panicked (a bug); the driver stopped the robot.
+    #[error("the robot driver's {thread} thread panicked ({message}); the robot was stopped")]
+    Panicked {
+        /// Which thread ("control", "sensory", "camera").
+        thread: &'static str,
+        /// The panic's message.
+        message: String,
+    },
     /// A transport failure (socket, file).
     #[error("robot I/O failed during {during}: {source}")]
     Io {
@@ -69,6 +77,8 @@ pub enum RobotError {
 pub struct JointTelemetry {
     /// Affetto's joint index (0–12; the arm's J1–J4 are 2–5).
     pub index: usize,
+    /// Which of the arm's joints this is (0 = J1 … 3 = J4), if it is one.
+    pub arm_joint: Option<usize>,
     /// Raw joint angle, %.
     pub raw_q_pct: f64,
     /// Raw angular velocity, %/s.

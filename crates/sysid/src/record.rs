@@ -256,11 +256,7 @@ pub fn record<R: Robot + ?Sized>(
     log.set(Family::Ca, column(&|t| kpa_to_code(t.ca_kpa), &valves));
     log.set(Family::Cb, column(&|t| kpa_to_code(t.cb_kpa), &valves));
     // desired values: the arm's joints from the commands, others NaN
-    let indices: Vec<usize> = before.iter().map(|t| t.index).collect();
-    let arm_of = |j: usize| -> Option<usize> {
-        let pos = indices.iter().position(|&i| i == j)?;
-        (pos < N_JOINTS).then_some(pos)
-    };
+    let arm_of = |j: usize| before.iter().find(|t| t.index == j).and_then(|t| t.arm_joint);
     let des = |pick: &dyn Fn(&(Joints, Joints), usize) -> f64| {
         (0..n_joints)
             .map(|j| desired.iter().map(|d| arm_of(j).map_or(f64::NAN, |a| pick(d, a))).collect())

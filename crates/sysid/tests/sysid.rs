@@ -213,3 +213,42 @@ fn identifiability_a_fit_recovers_a_changed_arm() {
     let dead = fitted.params.joints[3].dead_time_s;
     assert!((dead - 0.05).abs() < 0.03, "dead time {dead} s (truth 0.05)");
 }
+
+/// `record` on Affetto's own protocol: a driver on loopback against a virtual Affetto serving
+/// the simulated arm. The log has all 13 joints, the moving joint's desired trajectory, the
+/// valve codes actually sent, and it replays.
+#[test]
+fn loopback_recording_a_virtual_affetto_over_udp() {
+    use purkinje_affetto::{AffettoConfig, AffettoRobot, VirtualAffetto, VirtualConfig};
+    let vcfg = VirtualConfig { listen: "127.0.0.1:0".into(), ..VirtualConfig::default() };
+    let virt = VirtualAffetto::spawn(&vcfg, SimArm::default_with_seed(2)).expect("virtual");
+    let cfg = AffettoConfig {
+        listen: "127.0.0.1:0".into(),
+        robot: virt.listen_addr().to_string(),
+        startup_timeout_ms: 2000,
+        ..AffettoConfig::default()
+    };
+    let bound = AffettoRobot::bind(&cfg).expect("bind");
+    virt.set_sensory_to(bound.listen_addr());
+    let mut robot = bound.start().expect("start");
+    let config = TrajectoryConfig {
+        duration_s: 1.5,
+        min_segment_s: 0.5,
+        max_segment_s: 0.7,
+        ..TrajectoryConfig::default()
+    };
+    let hold = Joints::home();
+    let t = random_trajectory(&config, hold[3], 5).unwrap();
+    let log = record(&mut robot, 4, &t, hold).unwrap();
+    drop(robot);
+    assert_eq!((log.n_joints, log.len()), (13, 46));
+    let qdes = log.get(Family::QDes, 5).unwrap();
+    assert!(qdes.iter().zip(&t.q_pct).all(|(a, b)| (a - b).abs() < 1e-9));
+    assert!(log.get(Family::QDes, 7).unwrap().iter().all(|v| v.is_nan()), "not an arm joint");
+    let ca = log.get(Family::Ca, 5).unwrap();
+    assert!(ca.iter().skip(1).all(|c| (0.0..=255.0).contains(c)), "{ca:?}");
+    let q = log.get(Family::Q, 5).unwrap();
+    assert!(q.iter().all(|v| v.is_finite()));
+    let r = replay(&log, &SimArmParams::default(), &ReplayOptions::default()).unwrap();
+    assert_eq!(r.report.joint, 5);
+}
