@@ -8,7 +8,11 @@
 //! gravity load, are speed-limited and slightly coupled; a slowly wandering sliding gain makes
 //! repeated movements differ; joints grow cold at rest (the warm-up effect). The ball at the
 //! end of a child-sized 4-DoF arm ([`kinematics`]) is seen by a pinhole camera 1.5 m in front
-//! (1 px ≈ 0.087 cm), with pixel noise, lost detections and a failing depth channel.
+//! (1 px ≈ 0.087 cm), with pixel noise, lost detections and a failing depth channel. The PID
+//! reads the sensors through the host's moving-average filter ([`sensor`]), as on the robot.
+//! J4's plant is fitted to recordings of a real Affetto's elbow (`purkinje sim fit`, the
+//! `purkinje-sysid` crate); J1–J3 are calibrated to the summary numbers of the thesis and
+//! Affetto's public code.
 //!
 //! - [`file`]: arm description files (`ARM.toml`), complete and checked, with provenance.
 //! - [`params`]: every parameter, with units and defaults ([`SimArmParams`]).
