@@ -128,10 +128,10 @@ impl ArmFile {
         let value: toml::Value = toml::from_str(text).map_err(|e| toml_err(e.to_string()))?;
         let reference =
             toml::Value::try_from(ArmFile::default_arm()).map_err(|e| toml_err(e.to_string()))?;
-        if let (Some(arm), Some(reference)) = (value.get("arm"), reference.get("arm")) {
-            if let Some(key) = first_missing(reference, arm, "arm") {
-                return Err(ArmFileError::MissingKey { path: path.into(), key });
-            }
+        if let (Some(arm), Some(reference)) = (value.get("arm"), reference.get("arm"))
+            && let Some(key) = first_missing(reference, arm, "arm")
+        {
+            return Err(ArmFileError::MissingKey { path: path.into(), key });
         }
         let file: ArmFile = toml::from_str(text).map_err(|e| toml_err(e.to_string()))?;
         file.arm

@@ -1,5 +1,6 @@
 //! `sim replay`, `sim fit`, `affetto record` and `--arm ARM.toml` on every command that builds
 //! a simulated arm: JSON keys, files written, and a partial arm file refused naming the key.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

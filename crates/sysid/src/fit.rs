@@ -419,7 +419,8 @@ pub fn fit(
     }
     let mut params = space.params(&outcomes[best_start].0);
     let mut objective_after = objective(logs, &params, options);
-    if !(objective_after < objective_before) {
+    // a fit that found nothing better (or only NaN) keeps the starting arm
+    if objective_after.partial_cmp(&objective_before) != Some(std::cmp::Ordering::Less) {
         params = space.base.clone();
         objective_after = objective_before;
     }

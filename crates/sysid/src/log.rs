@@ -314,7 +314,7 @@ impl MotionLog {
         let n_joints = found.iter().map(|(_, j, _)| j + 1).max().unwrap_or(0);
         let t_s: Vec<f64> = table.rows.iter().map(|r| r[t_col]).collect();
         for (i, w) in t_s.windows(2).enumerate() {
-            if !(w[1] > w[0]) {
+            if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) {
                 return Err(LogError::TimeNotIncreasing {
                     path: err_path(),
                     line: i + 3,

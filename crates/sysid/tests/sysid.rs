@@ -1,5 +1,6 @@
 //! The simulated arm against recordings of a real Affetto (test data: two of the lab's
 //! recordings, see `tests/data/README.md`), and system identification end to end.
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use std::path::{Path, PathBuf};
 
