@@ -1,6 +1,6 @@
 //! System identification: one joint's plant parameters fitted to recordings.
 //!
-//! The objective is the closed-loop replay error ([`crate::replay`]) averaged over the logs,
+//! The objective is the closed-loop replay error ([`mod@crate::replay`]) averaged over the logs,
 //!
 //! `J(p) = (1/|L|) Σ_{l ∈ L} [ RMSE_q(l; p) + w_p · RMSE_p(l; p) ]`,
 //!

@@ -4,7 +4,7 @@
 //! develops the controller offline, then runs it on the robot. This crate is that path:
 //!
 //! - [`log`]: the lab's motion-log CSV format ([`MotionLog`]), read and written.
-//! - [`replay`]: a recording replayed through [`purkinje_arm::SimArm`], closed loop (Affetto's
+//! - [`mod@replay`]: a recording replayed through [`purkinje_arm::SimArm`], closed loop (Affetto's
 //!   PID on the simulated sensors towards the logged desired trajectory) or open loop (the
 //!   logged valve codes), with the error of the simulation against the robot.
 //! - [`fit`]: system identification: one joint's plant parameters fitted by CMA-ES to the
