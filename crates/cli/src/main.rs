@@ -44,7 +44,8 @@ enum Command {
     /// The main job: babble, train the MLP, record the target, and train the cerebellar
     /// correction, the thesis's condition beside purkinje's recommended one, then report.
     Run(cmd::run::Args),
-    /// Run an experiment: a preset (thesis, full) or a TOML file of conditions x runs.
+    /// Run an experiment: a preset (thesis, thesis-sensitivity, thesis-bounds, full, variants,
+    /// run) or a TOML file of conditions x runs.
     Experiment(cmd::experiment::Args),
     /// Print the configuration (the full default with --default).
     Config(cmd::config::Args),

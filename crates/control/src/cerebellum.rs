@@ -3,14 +3,28 @@
 //! Per training step k:
 //!
 //! ```text
-//! c(t)  = W_out r̃(t)                      6 outputs: c_y (2 px), c_θ (4 %)
+//! c(t)  = W_out r(t)                       6 outputs: c_y (2 px), c_θ (4 %)
 //! ŷ_d   = y_d − c_y                        input ("MLP feedback") path
 //! θ_d   = IK(ŷ_d);  θ̂ = θ_d − c_θ         angle ("Angle feedback") path, clamped to 5–95 %
 //! play θ̂ on the robot → y_a(t), θ_a(t);   e_y = y_a − y_d,  e_θ = θ_a − θ_d
 //! fit W_out so the active outputs move to  c_prev(t) + κ e(t+δ)   (or κ e(t+δ) alone)
 //! ```
 //!
-//! Step 0 is the MLP alone (W_out = 0) and the first best. The loop stops after `patience`
+//! Options beside the thesis's literal loop: e_θ against θ_d clamped to the 5–95 % command
+//! range ([`AngleReference::Clamped`]), so the angle path does not chase angles no command can
+//! reach; and bounds on the applied corrections ([`LoopConfig::bound_input_correction`]: ŷ_d
+//! stays inside the babbled workspace box; [`LoopConfig::bound_angle_correction`]: θ_d − c_θ
+//! stays inside 5–95 %). A bounded correction is what is applied, logged and accumulated
+//! (`c_prev`), so the fit target cannot run away from what the arm can be asked to do; the
+//! step log counts the ticks where each bound bound.
+//!
+//! The readout's regime (units, initial weights, Adam's form) is [`LoopConfig::units`],
+//! [`LoopConfig::init`] and [`LoopConfig::adam`]; [`LoopConfig::keras`] is the thesis's (a
+//! Keras `Dense` layer trained by Keras's `Adam()` on raw features and targets).
+//!
+//! Step 0 is the MLP alone (W_out = 0; with [`Init::GlorotUniform`] the MLP plus the small
+//! random correction of the initial weights, as in the thesis's Keras model) and the first
+//! best. The loop stops after `patience`
 //! steps without a new best MSE, at `max_steps`, or when the divergence guard fires (a
 //! non-finite value, or an MSE above `divergence_factor` × the MLP-only MSE); it always ends
 //! holding the best weights. The whole state ([`LoopState`]) is plain data, saved after each
@@ -23,11 +37,12 @@ use serde::{Deserialize, Serialize};
 use crate::ilc::{led, zero_phase_lowpass};
 use crate::movement::{MovementRecord, MovementTiming, estimate_lag_ticks, play_with};
 use crate::readout::{
-    ANGLE_ROWS, AdamParams, AdamState, Cholesky, FeatureScaling, Gram, N_OUT, OutputScaling,
-    PX_ROWS, Rls, RowProblem, SolveError, adam_epochs, hebbian_update, lms_update, ridge_factor,
-    row_dot,
+    ANGLE_ROWS, AdamParams, AdamState, Cholesky, FeatureScaling, Gram, Init, N_OUT, OutputScaling,
+    PX_ROWS, Rls, RowProblem, SolveError, Units, adam_epochs, glorot_uniform, hebbian_update,
+    lms_update, ridge_factor, row_dot,
 };
 use crate::target::{Target, mean_distance_px, mse_px2};
+use purkinje_arm::workspace::Extent;
 
 /// Which outputs of the readout are trained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -89,6 +104,17 @@ pub enum TargetMode {
     Error,
 }
 
+/// What e_θ is measured against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AngleReference {
+    /// θ_d as the MLP gives it, which can lie outside 5–95 % (the thesis; default).
+    #[default]
+    Mlp,
+    /// θ_d clamped to the 5–95 % command range: the angles the arm can be commanded to.
+    Clamped,
+}
+
 /// The training loop's settings (validated by [`LoopConfig::validate`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -104,11 +130,25 @@ pub struct LoopConfig {
     pub learner: Learner,
     /// Fit target (default cumulative).
     pub target_mode: TargetMode,
-    /// Adam epochs per training step (default 50, §4.8).
+    /// Adam epochs per training step, each one full batch of the movement's ticks (default 50,
+    /// §4.8).
     pub epochs: usize,
-    /// Adam's hyper-parameters (normalised units).
+    /// Adam's hyper-parameters (default: purkinje's, for normalised units).
     pub adam: AdamParams,
-    /// Ridge λ in normalised units (G has trace ≈ 1; default 1e-4). Also used for the ridge
+    /// The readout's units (default normalised; raw: the thesis's Keras readout).
+    pub units: Units,
+    /// The readout's initial weights (default zeros; glorot_uniform: a Keras `Dense` layer's).
+    pub init: Init,
+    /// What e_θ is measured against (default mlp: θ_d as the MLP gives it).
+    pub angle_reference: AngleReference,
+    /// Keep ŷ_d = y_d − c_y inside the babbled workspace box (per axis), applying and
+    /// accumulating the bounded c_y (default false; needs [`CerebellarLoop::set_workspace`]).
+    pub bound_input_correction: bool,
+    /// Keep θ_d − c_θ inside the 5–95 % command range, applying and accumulating the bounded
+    /// c_θ (default false).
+    pub bound_angle_correction: bool,
+    /// Ridge λ relative to the scale of G (default 1e-4): used as it is in normalised units
+    /// (where trace(G) ≈ 1), multiplied by trace(G) in raw units. Also used for the ridge
     /// solution logged beside every Adam update.
     pub ridge_lambda: f64,
     /// LMS rate η per tick in normalised units (‖r̃‖ ≈ 1, errors / output scale; default
@@ -161,6 +201,11 @@ impl Default for LoopConfig {
             target_mode: TargetMode::Cumulative,
             epochs: 50,
             adam: AdamParams::default(),
+            units: Units::Normalised,
+            init: Init::Zeros,
+            angle_reference: AngleReference::Mlp,
+            bound_input_correction: false,
+            bound_angle_correction: false,
             ridge_lambda: 1e-4,
             lms_rate: 0.02,
             hebbian_rate: 0.05,
@@ -223,6 +268,27 @@ fn non_negative(key: &str, v: f64) -> Result<(), ConfigError> {
 }
 
 impl LoopConfig {
+    /// The thesis's readout regime (§3.4, §4.8, trained with Keras): raw features and raw
+    /// px / % targets, a `Dense(6)` layer's Glorot-uniform weights and zero bias, Keras's
+    /// `Adam()` (rate 1e-3, β 0.9 / 0.999, ε̂ 1e-7), 50 epochs of one full batch per movement;
+    /// every other setting the thesis's loop (both paths, κ = 1, no lead, patience 5).
+    ///
+    /// Why Glorot rather than zeros: the thesis names no initializer, and a Keras `Dense`
+    /// layer that is not told otherwise draws its kernel Glorot-uniform with a zero bias — and
+    /// the thesis says each run used "a newly randomly initialized ESN component". With 800
+    /// reBASICS features the initial correction is small (l = 0.086: |c| of order 1 px / 1 %);
+    /// `init = "zeros"` keeps the rest of the regime with step 0 the MLP alone.
+    pub fn keras() -> Self {
+        Self {
+            units: Units::Raw,
+            init: Init::GlorotUniform,
+            bias: true,
+            adam: AdamParams::keras(),
+            epochs: 50,
+            ..Self::default()
+        }
+    }
+
     /// Checks every field; errors name the key under `prefix` (e.g. "loop").
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         let k = |name: &str| {
@@ -264,6 +330,13 @@ impl LoopConfig {
         }
         positive(&k("min_scale_px"), self.min_scale_px)?;
         positive(&k("min_scale_pct"), self.min_scale_pct)?;
+        if self.learner == Learner::Ilc && self.init != Init::Zeros {
+            return Err(ConfigError::new(
+                k("init"),
+                "glorot_uniform",
+                "\"zeros\" with learner = \"ilc\" (the ILC table has no weights to draw)",
+            ));
+        }
         if self.lead_ticks > 300 {
             return Err(ConfigError::new(k("lead_ticks"), self.lead_ticks, "an integer 0..=300"));
         }
@@ -346,11 +419,19 @@ pub struct StepLog {
     pub is_best: bool,
     /// Ticks whose ball was not seen.
     pub lost_ticks: usize,
-    /// Ticks where a command hit the 5/95 % limits.
+    /// Ticks where θ_d − c_θ (before any bound) left 5–95 % in some joint, so the command
+    /// was clamped.
     pub clamped_ticks: usize,
-    /// Largest |c_y| applied, px.
+    /// Ticks where the input-path bound moved ŷ_d back into the workspace box (0 when the bound
+    /// is off).
+    #[serde(default)]
+    pub bound_px_ticks: usize,
+    /// Ticks where the angle-path bound limited c_θ in some joint (0 when the bound is off).
+    #[serde(default)]
+    pub bound_pct_ticks: usize,
+    /// Largest |c_y| applied (after any bound), px.
     pub max_correction_px: f64,
-    /// Largest |c_θ| applied, %.
+    /// Largest |c_θ| applied (after any bound), %.
     pub max_correction_pct: f64,
     /// The lead δ used for this step's update.
     pub lead_ticks: usize,
@@ -451,6 +532,9 @@ pub enum LoopError {
     /// A step was asked for before features were set.
     #[error("no features set (call set_features first)")]
     NoFeatures,
+    /// `bound_input_correction` is on but no workspace box was set.
+    #[error("loop.bound_input_correction needs the workspace box (call set_workspace first)")]
+    NoWorkspace,
     /// The loop already stopped.
     #[error("the loop already stopped ({0:?})")]
     Stopped(StopReason),
@@ -471,10 +555,27 @@ pub struct StepOutcome {
     pub movement: MovementRecord,
     /// θ_d(t) = IK(ŷ_d(t)), before the angle correction.
     pub desired_joints: Vec<Joints>,
-    /// The corrections applied, per tick: [c_x, c_y, c_J1..c_J4].
+    /// The corrections applied (after any bound), per tick: [c_x, c_y, c_J1..c_J4].
     pub corrections: Vec<[f64; N_OUT]>,
     /// Set when the loop stopped after this step.
     pub stopped: Option<StopReason>,
+}
+
+/// One tick's command and what shaped it ([`CerebellarLoop::tick_command`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickCommand {
+    /// θ̂ clamped to 5–95 %: what is sent.
+    pub command: Joints,
+    /// θ_d = IK(ŷ_d), before the angle correction.
+    pub theta_d: Joints,
+    /// The correction applied (after any bound): [c_x, c_y, c_J1..c_J4].
+    pub correction: [f64; N_OUT],
+    /// θ_d − c_θ (before any bound) left 5–95 % in some joint.
+    pub clamped: bool,
+    /// The input-path bound changed c_y.
+    pub bound_px: bool,
+    /// The angle-path bound changed c_θ.
+    pub bound_pct: bool,
 }
 
 /// The cerebellar training loop for one run of one condition.
@@ -486,6 +587,8 @@ pub struct CerebellarLoop {
     features: Option<Matrix>,
     gram: Option<Gram>,
     ridge: Option<(f64, Cholesky)>,
+    init_seed: u64,
+    workspace: Option<Extent>,
 }
 
 impl CerebellarLoop {
@@ -510,7 +613,16 @@ impl CerebellarLoop {
             last_joints_pct: Vec::new(),
             last_commands: Vec::new(),
         };
-        let mut l = Self { config, target, state, features: None, gram: None, ridge: None };
+        let mut l = Self {
+            config,
+            target,
+            state,
+            features: None,
+            gram: None,
+            ridge: None,
+            init_seed: 0,
+            workspace: None,
+        };
         if l.config.learner == Learner::Ilc {
             l.state.w = vec![0.0; N_OUT * l.target.len()];
         }
@@ -531,7 +643,30 @@ impl CerebellarLoop {
                 N_OUT * target.len()
             )));
         }
-        Ok(Self { config, target, state, features: None, gram: None, ridge: None })
+        Ok(Self {
+            config,
+            target,
+            state,
+            features: None,
+            gram: None,
+            ridge: None,
+            init_seed: 0,
+            workspace: None,
+        })
+    }
+
+    /// Sets the seed of the initial weights ([`Init::GlorotUniform`]; default 0). Only a loop
+    /// whose weights are not drawn yet (before the first [`CerebellarLoop::set_features`])
+    /// uses it.
+    pub fn with_init_seed(mut self, seed: u64) -> Self {
+        self.init_seed = seed;
+        self
+    }
+
+    /// Sets the workspace box that bounds ŷ_d when `bound_input_correction` is on (the
+    /// bounding box of the babbled pixels, on which the MLP was trained).
+    pub fn set_workspace(&mut self, workspace: Extent) {
+        self.workspace = Some(workspace);
     }
 
     /// The settings.
@@ -576,12 +711,31 @@ impl CerebellarLoop {
         if !raw.is_finite() {
             return Err(LoopError::FeaturesNotFinite);
         }
-        let scaling =
-            self.state.scaling.get_or_insert_with(|| FeatureScaling::fit(raw, self.config.bias));
+        let (units, bias) = (self.config.units, self.config.bias);
+        let scaling = self.state.scaling.get_or_insert_with(|| match units {
+            Units::Normalised => FeatureScaling::fit(raw, bias),
+            Units::Raw => FeatureScaling::raw(raw.cols, bias),
+        });
         let r = scaling.apply(raw);
         let m = r.cols;
+        if units == Units::Raw && self.state.out_scale.is_none() {
+            // raw units need no MLP-only movement to fix the scales: the initial weights act
+            // from step 0 on
+            self.state.out_scale = Some(OutputScaling { px: 1.0, pct: 1.0 });
+        }
         if self.state.w.is_empty() {
-            self.state.w = vec![0.0; N_OUT * m];
+            self.state.w = match self.config.init {
+                Init::Zeros => vec![0.0; N_OUT * m],
+                Init::GlorotUniform => {
+                    let mut w = glorot_uniform(raw.cols, bias, self.init_seed);
+                    // outputs of an untrained path are never applied
+                    let used = self.path_rows();
+                    for k in (0..N_OUT).filter(|k| !used.contains(k)) {
+                        w[k * m..(k + 1) * m].iter_mut().for_each(|x| *x = 0.0);
+                    }
+                    w
+                }
+            };
         }
         self.features = Some(r);
         self.gram = None;
@@ -613,20 +767,75 @@ impl CerebellarLoop {
         c
     }
 
+    /// The output rows the configured paths apply.
+    fn path_rows(&self) -> Vec<usize> {
+        match self.config.paths {
+            Paths::Input => PX_ROWS.collect(),
+            Paths::Angle => ANGLE_ROWS.collect(),
+            Paths::Both => (0..N_OUT).collect(),
+        }
+    }
+
     /// One 30 Hz tick's command: `(θ̂ clamped, θ_d, c)`. This is the hot path of a movement.
     pub fn command_at<F: Fn(Pixel) -> Joints>(
         &self,
         t: usize,
         ik: &F,
     ) -> (Joints, Joints, [f64; N_OUT]) {
-        let c = self.correction_at(t);
+        let c = self.tick_command(t, ik);
+        (c.command, c.theta_d, c.correction)
+    }
+
+    /// One tick's command with the bounds applied and what bound ([`TickCommand`]).
+    pub fn tick_command<F: Fn(Pixel) -> Joints>(&self, t: usize, ik: &F) -> TickCommand {
+        let mut c = self.correction_at(t);
         let yd = self.target.pos_px[t];
-        let theta_d = ik(Pixel::new(yd.x - c[0], yd.y - c[1]));
-        let mut cmd = theta_d;
-        for j in 0..N_JOINTS {
-            cmd[j] -= c[2 + j];
+        let mut y_hat = Pixel::new(yd.x - c[0], yd.y - c[1]);
+        let mut bound_px = false;
+        if self.config.bound_input_correction
+            && let Some(b) = &self.workspace
+        {
+            let inside = Pixel::new(
+                y_hat.x.clamp(b.min_x_px, b.max_x_px),
+                y_hat.y.clamp(b.min_y_px, b.max_y_px),
+            );
+            if inside != y_hat {
+                bound_px = true;
+                y_hat = inside;
+                c[0] = yd.x - inside.x;
+                c[1] = yd.y - inside.y;
+            }
         }
-        (cmd.clamped_command(), theta_d, c)
+        let theta_d = ik(y_hat);
+        let mut cmd = theta_d;
+        let (mut clamped, mut bound_pct) = (false, false);
+        for j in 0..N_JOINTS {
+            let v = theta_d[j] - c[2 + j];
+            if !(CMD_MIN_PCT..=CMD_MAX_PCT).contains(&v) {
+                clamped = true;
+                if self.config.bound_angle_correction {
+                    bound_pct = true;
+                    c[2 + j] = theta_d[j] - v.clamp(CMD_MIN_PCT, CMD_MAX_PCT);
+                }
+            }
+            cmd[j] = theta_d[j] - c[2 + j];
+        }
+        TickCommand {
+            command: cmd.clamped_command(),
+            theta_d,
+            correction: c,
+            clamped,
+            bound_px,
+            bound_pct,
+        }
+    }
+
+    /// e_θ's reference for θ_d ([`AngleReference`]).
+    fn angle_reference(&self, theta_d: &Joints) -> Joints {
+        match self.config.angle_reference {
+            AngleReference::Mlp => *theta_d,
+            AngleReference::Clamped => theta_d.clamped_command(),
+        }
     }
 
     fn active(&self, step: usize) -> Updated {
@@ -662,6 +871,9 @@ impl CerebellarLoop {
         if self.needs_features() && self.features.is_none() {
             return Err(LoopError::NoFeatures);
         }
+        if self.config.bound_input_correction && self.workspace.is_none() {
+            return Err(LoopError::NoWorkspace);
+        }
         let k = self.state.step;
         let n = self.target.len();
         let online = self.config.learner.is_online() && k > 0;
@@ -673,8 +885,8 @@ impl CerebellarLoop {
         }
 
         // the movement (online learners update W between ticks)
-        let rec: std::cell::RefCell<(Vec<Joints>, Vec<[f64; N_OUT]>, usize)> =
-            std::cell::RefCell::new((Vec::with_capacity(n), Vec::with_capacity(n), 0));
+        let rec: std::cell::RefCell<(Vec<Joints>, Vec<[f64; N_OUT]>, [usize; 3])> =
+            std::cell::RefCell::new((Vec::with_capacity(n), Vec::with_capacity(n), [0; 3]));
         let timing = self.config.timing;
         let target = self.target.pos_px.clone();
         let movement = {
@@ -686,30 +898,31 @@ impl CerebellarLoop {
                 &timing,
                 |t| {
                     let l = this.borrow();
-                    let (cmd, theta_d, c) = l.command_at(t, ik);
+                    let tc = l.tick_command(t, ik);
                     let mut r = rec.borrow_mut();
-                    if (0..N_JOINTS)
-                        .map(|j| theta_d[j] - c[2 + j])
-                        .any(|v| !(CMD_MIN_PCT..=CMD_MAX_PCT).contains(&v))
-                    {
-                        r.2 += 1;
-                    }
                     if r.0.len() == t {
-                        r.0.push(theta_d);
-                        r.1.push(c);
+                        r.0.push(tc.theta_d);
+                        r.1.push(tc.correction);
+                        for (count, hit) in
+                            r.2.iter_mut().zip([tc.clamped, tc.bound_px, tc.bound_pct])
+                        {
+                            *count += usize::from(hit);
+                        }
                     }
-                    cmd
+                    tc.command
                 },
                 |t, obs, pos| {
                     if online {
                         let td = rec.borrow().0[t];
+                        let mut l = this.borrow_mut();
+                        let td = l.angle_reference(&td);
                         let e = errors(pos, target[t], &obs.joints_pct, &td);
-                        this.borrow_mut().online_update(t, &e, active_online);
+                        l.online_update(t, &e, active_online);
                     }
                 },
             )?
         };
-        let (desired, corrections, clamped) = rec.into_inner();
+        let (desired, corrections, [clamped, bound_px, bound_pct]) = rec.into_inner();
 
         // errors and metrics
         let y_d = &self.target.pos_px;
@@ -717,7 +930,8 @@ impl CerebellarLoop {
         let mut e_rows = vec![vec![0.0; n]; N_OUT];
         let mut angle_sq = 0.0;
         for t in 0..n {
-            let e = errors(movement.pos_px[t], y_d[t], &movement.joints_pct[t], &desired[t]);
+            let reference = self.angle_reference(&desired[t]);
+            let e = errors(movement.pos_px[t], y_d[t], &movement.joints_pct[t], &reference);
             for kk in 0..N_OUT {
                 e_rows[kk][t] = e[kk];
             }
@@ -738,9 +952,12 @@ impl CerebellarLoop {
                 let v: Vec<f64> = rows.flat_map(|r| e_rows[r].iter().copied()).collect();
                 (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
             };
-            self.state.out_scale = Some(OutputScaling {
-                px: rms(PX_ROWS).max(self.config.min_scale_px),
-                pct: rms(ANGLE_ROWS).max(self.config.min_scale_pct),
+            self.state.out_scale = Some(match self.config.units {
+                Units::Normalised => OutputScaling {
+                    px: rms(PX_ROWS).max(self.config.min_scale_px),
+                    pct: rms(ANGLE_ROWS).max(self.config.min_scale_pct),
+                },
+                Units::Raw => OutputScaling { px: 1.0, pct: 1.0 },
             });
             if self.config.auto_lead {
                 self.state.lead_ticks =
@@ -788,6 +1005,8 @@ impl CerebellarLoop {
             is_best,
             lost_ticks: movement.lost_ticks,
             clamped_ticks: clamped,
+            bound_px_ticks: bound_px,
+            bound_pct_ticks: bound_pct,
             max_correction_px: max_c(PX_ROWS),
             max_correction_pct: max_c(ANGLE_ROWS),
             lead_ticks: self.state.lead_ticks,
@@ -929,7 +1148,10 @@ impl CerebellarLoop {
         };
         let before = mean_loss(&self.state.w);
         // ridge solution (the learner itself, or the comparison logged beside Adam)
-        let lambda = self.config.ridge_lambda;
+        let lambda = match self.config.units {
+            Units::Normalised => self.config.ridge_lambda,
+            Units::Raw => self.config.ridge_lambda * (0..m).map(|i| gram.g[i * m + i]).sum::<f64>(),
+        };
         let mut ridge_w = vec![0.0; N_OUT * m];
         let mut ridge_ok = true;
         for p in &problems {
@@ -949,6 +1171,10 @@ impl CerebellarLoop {
             }
         }
         let ridge_loss = if ridge_ok { mean_loss(&ridge_w) } else { f64::NAN };
+        let grad_scale = match self.config.units {
+            Units::Normalised => 1.0,
+            Units::Raw => 1.0 / N_OUT as f64,
+        };
         match self.config.learner {
             Learner::Ridge => {
                 for p in &problems {
@@ -965,6 +1191,7 @@ impl CerebellarLoop {
                     &self.config.adam,
                     &problems,
                     self.config.epochs,
+                    grad_scale,
                 );
             }
         }

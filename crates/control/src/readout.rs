@@ -1,16 +1,19 @@
 //! The linear readout `c(t) = W_out R(t)` and its learners.
 //!
-//! Units and normalisation. The readout works in normalised units so one learning rate
-//! serves pixels and joint percent alike:
+//! Two regimes ([`Units`]):
 //!
-//! - features: each column of R (T × M) is divided by `√M · rms(column)`, so a normalised
-//!   feature row r̃(t) has mean squared norm 1 whatever M and the reservoir's scale
-//!   ([`FeatureScaling`]);
-//! - outputs: the two pixel outputs are divided by one scale s_px and the four angle outputs
-//!   by one scale s_pct (by default the RMS of the MLP-only movement's errors, floored), so a
-//!   normalised target is of order 1 ([`OutputScaling`]).
+//! - **normalised** (purkinje's own conditions): each column of R (T × M) is divided by
+//!   `√M · rms(column)`, so a normalised feature row r̃(t) has mean squared norm 1 whatever M
+//!   and the reservoir's scale ([`FeatureScaling`]); the two pixel outputs are divided by one
+//!   scale s_px and the four angle outputs by one scale s_pct (by default the RMS of the
+//!   MLP-only movement's errors, floored), so a normalised target is of order 1
+//!   ([`OutputScaling`]) and one learning rate serves pixels and joint percent alike;
+//! - **raw** (the thesis's Keras readout): the reservoir outputs and the px / % targets as they
+//!   are, the loss Keras's `mean_squared_error` over the six outputs (so each row's gradient
+//!   carries a factor 1/6), Adam with Keras's ε̂ ([`AdamParams::keras`]), and a Dense layer's
+//!   initial weights ([`Init::GlorotUniform`], zero bias).
 //!
-//! Batch learners see the normal-equation form: with G = R̃ᵀR̃/T and b_k = R̃ᵀz_k/T, the loss
+//! Batch learners see the normal-equation form: with G = RᵀR/T and b_k = Rᵀz_k/T, the loss
 //! of output k is `L_k(w) = wᵀG w − 2 b_kᵀw + z_kᵀz_k/T` (plus `μ wᵀH w` with
 //! H = DᵀD/(T−1), D the neighbouring-difference operator, for the angle outputs when a
 //! smoothness penalty μ is set). Adam descends it for E epochs (full batch, its state
@@ -26,6 +29,30 @@ pub const N_OUT: usize = 6;
 pub const PX_ROWS: std::ops::Range<usize> = 0..2;
 /// Output rows of the angle path.
 pub const ANGLE_ROWS: std::ops::Range<usize> = 2..6;
+
+/// The readout's units: how features and targets are scaled before the fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Units {
+    /// Features and outputs normalised (purkinje's own conditions; module docs).
+    #[default]
+    Normalised,
+    /// Raw reservoir outputs and raw px / % targets, Keras's MSE over the six outputs (the
+    /// thesis's readout).
+    Raw,
+}
+
+/// The readout's initial weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Init {
+    /// W_out = 0: step 0 is the MLP alone (DESIGN default).
+    #[default]
+    Zeros,
+    /// A Keras `Dense` layer's default: weights U(−l, l) with l = √(6 / (fan_in + fan_out)),
+    /// fan_in = M features, fan_out = 6 outputs, and a zero bias ([`glorot_uniform`]).
+    GlorotUniform,
+}
 
 /// Per-column feature scaling (fitted once, kept in the saved state).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -59,6 +86,11 @@ impl FeatureScaling {
             col_scale.push(1.0 / root_m);
         }
         Self { col_scale, bias }
+    }
+
+    /// The identity scaling of raw units: every column as it is, the bias column 1.
+    pub fn raw(cols: usize, bias: bool) -> Self {
+        Self { col_scale: vec![1.0; cols + usize::from(bias)], bias }
     }
 
     /// Number of normalised features (M, plus one with a bias).
@@ -100,34 +132,57 @@ impl OutputScaling {
     }
 }
 
-/// Adam's hyper-parameters (normalised units).
+/// Adam's hyper-parameters (defaults: purkinje's normalised regime; [`AdamParams::keras`]:
+/// the thesis's).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AdamParams {
-    /// Step size per epoch, in normalised weight units (default 0.1). Measured on unit-scale
-    /// targets: with 0.1, 50 epochs take a toy 25-feature fit to 0.2–3 % of its initial loss and
-    /// a 200-module reBASICS-like fit of a trajectory-shaped target to 23 % (5 % after 100); 0.001
-    /// (Keras' default, the thesis) barely moves W_out in 50 epochs.
+    /// Step size per epoch, in weight units (default 0.1, for normalised units). Measured on
+    /// unit-scale targets: with 0.1, 50 epochs take a toy 25-feature fit to 0.2–3 % of its
+    /// initial loss and a 200-module reBASICS-like fit of a trajectory-shaped target to 23 %
+    /// (5 % after 100). In raw units (the thesis's Keras readout) a weight moves by at most
+    /// about the rate per epoch whatever the gradient's scale, so the per-step gain grows with
+    /// the number and size of the features: Keras's 1e-3 is the thesis's.
     pub learning_rate: f64,
     /// First-moment decay (default 0.9).
     pub beta1: f64,
     /// Second-moment decay (default 0.999).
     pub beta2: f64,
-    /// Denominator guard (default 1e-8).
+    /// Denominator guard (default 1e-8; Keras 1e-7).
     pub epsilon: f64,
+    /// Add ε to √v instead of √v̂ — Keras/TensorFlow's "epsilon hat" (Kingma & Ba, just before
+    /// §2.1): `p ← p − lr·√(1−β2ᵗ)/(1−β1ᵗ) · m / (√v + ε)` (default false).
+    pub epsilon_hat: bool,
 }
 
 impl Default for AdamParams {
     fn default() -> Self {
-        Self { learning_rate: 0.1, beta1: 0.9, beta2: 0.999, epsilon: 1e-8 }
+        Self { learning_rate: 0.1, beta1: 0.9, beta2: 0.999, epsilon: 1e-8, epsilon_hat: false }
     }
 }
 
 impl AdamParams {
+    /// Keras's `Adam()` defaults, the thesis's optimizer: rate 1e-3, β 0.9 / 0.999, ε̂ 1e-7.
+    pub fn keras() -> Self {
+        Self { learning_rate: 1e-3, beta1: 0.9, beta2: 0.999, epsilon: 1e-7, epsilon_hat: true }
+    }
+
     /// The same hyper-parameters as the optimizer's own type.
+    /// (With `epsilon_hat`, the ε of the step to come is set by [`adam_epochs`].)
     pub fn to_optimizer(self) -> purkinje_ik::AdamParams {
-        let Self { learning_rate, beta1, beta2, epsilon } = self;
+        let Self { learning_rate, beta1, beta2, epsilon, .. } = self;
         purkinje_ik::AdamParams { learning_rate, beta1, beta2, epsilon }
+    }
+
+    /// The ε of the textbook form (ε added to √v̂) that makes step t (1-based) equal to the
+    /// ε̂ form: `m̂ / (√v̂ + ε) = √(1−β2ᵗ)/(1−β1ᵗ) · m / (√v + ε √(1−β2ᵗ))`, so ε = ε̂ / √(1−β2ᵗ).
+    pub fn epsilon_at(&self, t: u64) -> f64 {
+        if self.epsilon_hat {
+            let t = i32::try_from(t).unwrap_or(i32::MAX);
+            self.epsilon / (1.0 - self.beta2.powi(t)).sqrt()
+        } else {
+            self.epsilon
+        }
     }
 }
 
@@ -254,7 +309,9 @@ pub struct RowProblem {
     pub mu: f64,
 }
 
-/// Runs `epochs` full-batch Adam steps on the given rows of `w` (6 × M row-major).
+/// Runs `epochs` full-batch Adam steps on the given rows of `w` (6 × M row-major). Each row's
+/// gradient is `grad_scale · ∂L_k/∂w` (1 in normalised units; 1/6 in raw units, where the loss
+/// is Keras's mean over the six outputs).
 pub fn adam_epochs(
     gram: &Gram,
     w: &mut [f64],
@@ -262,6 +319,7 @@ pub fn adam_epochs(
     params: &AdamParams,
     rows: &[RowProblem],
     epochs: usize,
+    grad_scale: f64,
 ) {
     let m = gram.m;
     let mut grad = vec![0.0; m];
@@ -274,11 +332,30 @@ pub fn adam_epochs(
             // ∂/∂w (wᵀG w − 2 bᵀw + μ wᵀH w) = 2 (G w + μ H w − b)
             gram.apply(wk, p.mu, &mut grad);
             for (g, b) in grad.iter_mut().zip(&p.b) {
-                *g = 2.0 * (*g - b);
+                *g = 2.0 * grad_scale * (*g - b);
             }
+            adam.params.epsilon = params.epsilon_at(adam.steps() + 1);
             adam.step_slice(wk, &grad);
         }
     }
+}
+
+/// A Keras `Dense(6)` layer's initial weights for `features` inputs (6 × M' row-major, M' =
+/// `features` plus one bias column when `bias`): Glorot-uniform U(−l, l) with
+/// l = √(6 / (features + 6)) for the weights, drawn row by row from `seed`, and zero for the
+/// bias.
+pub fn glorot_uniform(features: usize, bias: bool, seed: u64) -> Vec<f64> {
+    use rand::RngExt as _;
+    let cols = features + usize::from(bias);
+    let limit = (6.0 / (features + N_OUT) as f64).sqrt();
+    let mut rng = purkinje_core::seed::rng(seed);
+    let mut w = vec![0.0; N_OUT * cols];
+    for k in 0..N_OUT {
+        for v in &mut w[k * cols..k * cols + features] {
+            *v = limit * (2.0 * rng.random::<f64>() - 1.0);
+        }
+    }
+    w
 }
 
 /// Why a linear solve failed.
@@ -478,11 +555,86 @@ mod tests {
         let mut w = vec![0.0; N_OUT * 20];
         let mut st = AdamState::new(20);
         let p = vec![RowProblem { k: 3, b: b.clone(), zz, mu: 0.0 }];
-        adam_epochs(&g, &mut w, &mut st, &AdamParams::default(), &p, 500);
+        adam_epochs(&g, &mut w, &mut st, &AdamParams::default(), &p, 500, 1.0);
         let got = g.loss(&w[60..80], &b, zz, 0.0);
         assert!(got < 0.05 * zz, "adam loss {got} vs zz {zz}, ridge {best}");
         assert!(w[..60].iter().all(|x| *x == 0.0), "other rows untouched");
         assert_eq!(st.steps(), [0, 0, 0, 500, 0, 0]);
+    }
+
+    /// Keras's Adam (TensorFlow `optimizer_v2`, Keras 3), written out: ε̂ added to √v.
+    fn keras_adam(p: &mut [f64], m: &mut [f64], v: &mut [f64], t: i32, g: &[f64], a: &AdamParams) {
+        let alpha = a.learning_rate * (1.0 - a.beta2.powi(t)).sqrt() / (1.0 - a.beta1.powi(t));
+        for i in 0..p.len() {
+            m[i] += (g[i] - m[i]) * (1.0 - a.beta1);
+            v[i] += (g[i] * g[i] - v[i]) * (1.0 - a.beta2);
+            p[i] -= m[i] * alpha / (v[i].sqrt() + a.epsilon);
+        }
+    }
+
+    #[test]
+    fn epsilon_hat_adam_matches_keras_where_epsilon_matters() {
+        // features so small that the gradients (~1e-7) are of ε's order: the two forms differ
+        let r =
+            Matrix::from_vec(4, 2, vec![1e-4, 0.0, 0.0, 2e-4, 1e-4, 1e-4, -1e-4, 3e-4]).unwrap();
+        let g = Gram::new(&r, false);
+        let z = [1e-3, -2e-3, 5e-4, 1e-3];
+        let b = Gram::rhs(&r, &z);
+        let zz = z.iter().map(|x| x * x).sum::<f64>() / 4.0;
+        let keras = AdamParams::keras();
+        let rows = [RowProblem { k: 0, b: b.clone(), zz, mu: 0.0 }];
+        let mut w = vec![0.0; N_OUT * 2];
+        let mut st = AdamState::new(2);
+        adam_epochs(&g, &mut w, &mut st, &keras, &rows, 30, 1.0 / 6.0);
+        let (mut p, mut m, mut v) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        for t in 1..=30 {
+            let mut grad = [0.0; 2];
+            g.apply(&p, 0.0, &mut grad);
+            let grad: Vec<f64> =
+                grad.iter().zip(&b).map(|(gw, bi)| 2.0 / 6.0 * (gw - bi)).collect();
+            keras_adam(&mut p, &mut m, &mut v, t, &grad, &keras);
+        }
+        for i in 0..2 {
+            assert!((w[i] - p[i]).abs() <= 1e-12 * p[i].abs().max(1e-9), "{w:?} vs {p:?}");
+        }
+        // the textbook form (ε added to √v̂) lands elsewhere here
+        let mut w2 = vec![0.0; N_OUT * 2];
+        let textbook = AdamParams { epsilon_hat: false, ..keras };
+        adam_epochs(&g, &mut w2, &mut AdamState::new(2), &textbook, &rows, 30, 1.0 / 6.0);
+        assert!((w2[0] - p[0]).abs() > 1e-3 * p[0].abs(), "{w2:?} vs {p:?}");
+    }
+
+    #[test]
+    fn glorot_uniform_is_a_keras_dense_layer() {
+        let m = 800;
+        let w = glorot_uniform(m, true, 7);
+        let limit = (6.0 / (m + N_OUT) as f64).sqrt();
+        assert_eq!(w.len(), N_OUT * (m + 1));
+        for k in 0..N_OUT {
+            let row = &w[k * (m + 1)..(k + 1) * (m + 1)];
+            assert_eq!(row[m], 0.0, "zero bias");
+            assert!(row[..m].iter().all(|x| x.abs() < limit));
+            let max = row[..m].iter().fold(0.0_f64, |a, x| a.max(x.abs()));
+            assert!(max > 0.98 * limit, "{max} vs {limit}");
+            // U(−l, l) has variance l²/3 = 2 / (fan_in + fan_out)
+            let var = row[..m].iter().map(|x| x * x).sum::<f64>() / m as f64;
+            assert!((var / (limit * limit / 3.0) - 1.0).abs() < 0.15, "{var}");
+        }
+        assert_eq!(w, glorot_uniform(m, true, 7));
+        assert_ne!(w, glorot_uniform(m, true, 8));
+        assert_eq!(glorot_uniform(3, false, 1).len(), N_OUT * 3);
+    }
+
+    #[test]
+    fn raw_scaling_keeps_features_as_they_are() {
+        let f = features(10, 3);
+        let s = FeatureScaling::raw(3, true);
+        let r = s.apply(&f);
+        assert_eq!(r.cols, 4);
+        for t in 0..10 {
+            assert_eq!(&r.row(t)[..3], f.row(t));
+            assert_eq!(r.row(t)[3], 1.0);
+        }
     }
 
     #[test]

@@ -315,4 +315,140 @@ fn bad_settings_name_the_key() {
     assert!(
         l.set_features(&Matrix::zeros(3, 4)).unwrap_err().to_string().contains("expected 240 rows")
     );
+    let ilc_glorot = LoopConfig {
+        learner: Learner::Ilc,
+        init: purkinje_control::readout::Init::GlorotUniform,
+        ..LoopConfig::default()
+    };
+    let err = CerebellarLoop::new(ilc_glorot, target()).unwrap_err();
+    assert!(err.to_string().contains("loop.init"), "{err}");
+    let err = CerebellarLoop::new(
+        LoopConfig {
+            adam: purkinje_control::readout::AdamParams {
+                epsilon: 0.0,
+                ..purkinje_control::readout::AdamParams::keras()
+            },
+            ..LoopConfig::keras()
+        },
+        target(),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("loop.adam.epsilon"), "{err}");
+}
+
+#[test]
+fn keras_regime_starts_from_small_glorot_weights_and_learns() {
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let cfg = LoopConfig {
+        paths: Paths::Input,
+        timing: MovementTiming { settle_ticks: 5, rest_ticks: 5 },
+        max_steps: 12,
+        patience: 12,
+        ..LoopConfig::keras()
+    };
+    let mut l = CerebellarLoop::new(cfg.clone(), target()).unwrap().with_init_seed(4);
+    l.set_features(&features()).unwrap();
+    let m = features().cols + 1; // the bias column
+    let w0 = l.state().w.clone();
+    assert_eq!(w0.len(), 6 * m);
+    assert!(w0[..2 * m].iter().any(|w| *w != 0.0), "the input path's weights are drawn");
+    assert!(w0[2 * m..].iter().all(|w| *w == 0.0), "an untrained path applies nothing");
+    assert!((0..2).all(|k| w0[k * m + m - 1] == 0.0), "zero bias");
+    l.run(&mut robot, ik, |_, _| Ok(())).unwrap();
+    let log = &l.state().log;
+    assert!(log[0].max_correction_px > 0.0 && log[0].max_correction_px < 5.0, "{:?}", log[0]);
+    // raw units at Keras's rate: a weight moves at most ~1e-3 per epoch, so the offset is
+    // corrected slowly and steadily (only the constant feature and the bias can fit it)
+    let m = mses(&l);
+    assert!(m.windows(2).take(8).all(|w| w[1] < w[0]), "steady: {m:?}");
+    assert!(m[8] > 0.7 * m[0], "slow, not a full-gain fit: {m:?}");
+    // the same seed draws the same weights, another seed others
+    let mut a = CerebellarLoop::new(cfg.clone(), target()).unwrap().with_init_seed(4);
+    a.set_features(&features()).unwrap();
+    assert_eq!(a.state().w, w0);
+    let mut b = CerebellarLoop::new(cfg, target()).unwrap().with_init_seed(5);
+    b.set_features(&features()).unwrap();
+    assert_ne!(b.state().w, w0);
+}
+
+/// The exact inverse of `fk`, except that J3 is asked for at 100 %: an angle no command
+/// reaches (the Toy arm sits at the 95 % clamp).
+fn ik_unreachable(y: Pixel) -> Joints {
+    let mut j = ik(y);
+    j[2] = 100.0;
+    j
+}
+
+fn angle_run(cfg: LoopConfig) -> CerebellarLoop {
+    // J3 moves the pixel (fk: +0.5 px per %); the IK's y-free J3 = 100 makes the arm sit at
+    // 95 %, 2.5 px off in x
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::default());
+    let cfg = LoopConfig { paths: Paths::Angle, max_steps: 6, patience: 10, ..cfg };
+    let mut l = CerebellarLoop::new(cfg, target()).unwrap();
+    l.set_features(&features()).unwrap();
+    l.run(&mut robot, ik_unreachable, |_, _| Ok(())).unwrap();
+    l
+}
+
+#[test]
+fn clamped_reference_and_angle_bound_stop_the_windup_on_unreachable_angles() {
+    use purkinje_control::cerebellum::AngleReference;
+    let max_pct = |l: &CerebellarLoop| -> Vec<f64> {
+        l.state().log.iter().map(|s| s.max_correction_pct).collect()
+    };
+    // e_θ against θ_d = 100 %: J3's error is −5 % every step, so c_θ grows without end
+    let plain = angle_run(fast());
+    let p = max_pct(&plain);
+    assert!(p[6] > 10.0 && p[6] > p[3] && p[3] > p[1], "{p:?}");
+    assert!(plain.state().log.iter().all(|s| s.bound_pct_ticks == 0));
+    assert!(plain.state().log[1].clamped_ticks == T, "{:?}", plain.state().log[1]);
+    // against the clamped θ_d (95 %) nothing is left to chase
+    let clamped = angle_run(LoopConfig { angle_reference: AngleReference::Clamped, ..fast() });
+    let c = max_pct(&clamped);
+    assert!(c.iter().all(|v| *v < 1.0), "{c:?}");
+    // bounded: the correction applied (and accumulated) is the one that puts θ̂ at 95 %, the
+    // clamp written as a correction (5 % from step 0 on), and the fit target stays there
+    let bounded = angle_run(LoopConfig { bound_angle_correction: true, ..fast() });
+    let b = max_pct(&bounded);
+    assert!(b.iter().all(|v| (*v - 5.0).abs() < 0.5), "{b:?}");
+    let log = &bounded.state().log;
+    assert!(log.iter().all(|s| s.bound_pct_ticks == T), "{log:?}");
+}
+
+#[test]
+fn input_bound_keeps_the_corrected_pixel_inside_the_workspace_box() {
+    use purkinje_arm::workspace::Extent;
+    // a 30 px offset to correct, but the box ends 10 px beyond the target on every side
+    let tgt = target();
+    let mut b = Extent::of(tgt.pos_px.iter().copied()).unwrap();
+    b.min_x_px -= 10.0;
+    b.max_x_px += 10.0;
+    b.min_y_px -= 10.0;
+    b.max_y_px += 10.0;
+    let cfg = LoopConfig { paths: Paths::Input, bound_input_correction: true, ..fast() };
+    let mut l = CerebellarLoop::new(cfg.clone(), tgt.clone()).unwrap();
+    l.set_features(&features()).unwrap();
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    assert!(matches!(
+        l.step(&mut robot, ik),
+        Err(purkinje_control::cerebellum::LoopError::NoWorkspace)
+    ));
+    l.set_workspace(b);
+    let mut bound_ticks = 0;
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    while !l.is_done() {
+        let out = l.step(&mut robot, ik).unwrap();
+        for (t, c) in out.corrections.iter().enumerate() {
+            let y_hat = (tgt.pos_px[t].x - c[0], tgt.pos_px[t].y - c[1]);
+            assert!(y_hat.0 >= b.min_x_px - 1e-9 && y_hat.0 <= b.max_x_px + 1e-9, "{y_hat:?}");
+            assert!(y_hat.1 >= b.min_y_px - 1e-9 && y_hat.1 <= b.max_y_px + 1e-9, "{y_hat:?}");
+        }
+        bound_ticks += out.log.bound_px_ticks;
+    }
+    assert!(bound_ticks > 0, "the 30 px correction needs more room than 10 px");
+    // unbounded, the same loop corrects beyond the box
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let free = run(LoopConfig { bound_input_correction: false, ..cfg }, &mut robot);
+    let most = free.state().log.iter().map(|s| s.max_correction_px).fold(0.0, f64::max);
+    assert!(most > 25.0, "{most}");
 }

@@ -5,13 +5,27 @@
 use purkinje_arm::SimArmParams;
 use purkinje_arm::target::TargetConfig;
 use purkinje_control::babble::BabbleConfig;
-use purkinje_control::cerebellum::{ConfigError, Learner, LoopConfig, Paths, Schedule};
+use purkinje_control::cerebellum::{
+    AngleReference, ConfigError, Learner, LoopConfig, Paths, Schedule,
+};
 use purkinje_ik::MlpConfig;
 use purkinje_reservoir::{EsnEnsembleConfig, RebasicsConfig};
 use serde::{Deserialize, Serialize};
 
 /// The names of the built-in presets ([`ExperimentConfig::preset`]).
-pub const PRESETS: [&str; 4] = ["thesis", "full", "variants", "run"];
+pub const PRESETS: [&str; 6] =
+    ["thesis", "thesis-sensitivity", "thesis-bounds", "full", "variants", "run"];
+
+/// Adam rates of the `thesis-sensitivity` preset (the thesis's Keras regime otherwise).
+pub const SENSITIVITY_RATES: [f64; 7] = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1];
+
+/// The rates at which `thesis-sensitivity` runs ESN([y_d; θ]): its features are recomputed
+/// after every training step (~8 s each on a 2-core machine), so at all seven rates it alone
+/// would take longer than the rest of the preset together.
+pub const SENSITIVITY_RATES_ESN_THETA: [f64; 3] = [1e-4, 1e-3, 1e-2];
+
+/// The step cap of `thesis-sensitivity` (slow rates need more steps than the thesis's 30).
+pub const SENSITIVITY_MAX_STEPS: usize = 60;
 
 /// The experiment's seeds (DESIGN.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -21,7 +35,9 @@ pub struct Seeds {
     pub robot: u64,
     /// Babbling and the MLP (default 2).
     pub data: u64,
-    /// Reservoirs: run r's reservoir of each kind is built from this seed and r (default 3).
+    /// Reservoirs: run r's reservoir of each kind is built from this seed and r (default 3), and
+    /// so are the readout's initial weights when drawn (`loop.init = "glorot_uniform"`: the same
+    /// draw for every condition of a run with the same reservoir).
     /// ESN(y_d) and ESN([y_d; θ]) of one run share a seed and so their recurrent weights: a
     /// paired comparison in which only the input differs.
     pub reservoir: u64,
@@ -91,13 +107,21 @@ fn default_theta() -> ThetaSource {
 }
 
 impl ConditionConfig {
-    /// A condition with the thesis's loop settings except `paths`.
+    /// A condition with purkinje's default loop settings (normalised readout) except `paths`.
     pub fn new(name: &str, reservoir: ReservoirChoice, paths: Paths) -> Self {
         Self {
             name: name.into(),
             reservoir,
             theta: ThetaSource::Achieved,
             loop_config: LoopConfig { paths, ..LoopConfig::default() },
+        }
+    }
+
+    /// A condition in the thesis's regime ([`LoopConfig::keras`]) except `paths`.
+    pub fn thesis(name: &str, reservoir: ReservoirChoice, paths: Paths) -> Self {
+        Self {
+            loop_config: LoopConfig { paths, ..LoopConfig::keras() },
+            ..Self::new(name, reservoir, paths)
         }
     }
 }
@@ -171,7 +195,7 @@ pub enum ExperimentConfigError {
         source: ConfigError,
     },
     /// Not a preset name and no such file.
-    #[error("'{0}' is neither a preset (thesis, full, variants, run) nor a readable file")]
+    #[error("'{0}' is neither a preset ({presets}) nor a readable file", presets = PRESETS.join(", "))]
     UnknownPreset(String),
 }
 
@@ -277,6 +301,8 @@ impl ExperimentConfig {
     pub fn preset(name: &str, runs: Option<usize>) -> Option<Self> {
         Some(match name {
             "thesis" => preset_thesis(),
+            "thesis-sensitivity" => preset_thesis_sensitivity(),
+            "thesis-bounds" => preset_thesis_bounds(),
             "full" => preset_full(runs.unwrap_or(3)),
             "variants" => preset_variants(),
             "run" => preset_run(),
@@ -306,9 +332,10 @@ impl ExperimentConfig {
     }
 }
 
-/// The thesis's condition in `purkinje run`: reBASICS, both paths simultaneously, no lead, κ = 1.
+/// The thesis's condition in `purkinje run`: reBASICS, both paths simultaneously, no lead, κ = 1,
+/// in the thesis's readout regime ([`LoopConfig::keras`]).
 pub fn thesis_condition() -> ConditionConfig {
-    ConditionConfig::new("thesis", ReservoirChoice::Rebasics, Paths::Both)
+    ConditionConfig::thesis("thesis", ReservoirChoice::Rebasics, Paths::Both)
 }
 
 /// purkinje's recommended condition (see the README for the evidence): reBASICS, the input
@@ -347,29 +374,87 @@ pub fn preset_run() -> ExperimentConfig {
     }
 }
 
-/// The thesis's grid (§5.1): reBASICS × {input, angle, both}, ESN(y_d) both, ESN([y_d; θ])
-/// both, 3 runs each, and the MLP alone repeated 10×.
+/// The thesis's five conditions (§5.1), by name: reBASICS × {input, angle, both}, ESN(y_d)
+/// both, ESN([y_d; θ]) both.
+pub const THESIS_CONDITIONS: [(&str, ReservoirChoice, Paths); 5] = [
+    ("rebasics-input", ReservoirChoice::Rebasics, Paths::Input),
+    ("rebasics-angle", ReservoirChoice::Rebasics, Paths::Angle),
+    ("rebasics-both", ReservoirChoice::Rebasics, Paths::Both),
+    ("esn-both", ReservoirChoice::Esn, Paths::Both),
+    ("esn-theta-both", ReservoirChoice::EsnTheta, Paths::Both),
+];
+
+/// The thesis's grid (§5.1) in the thesis's readout regime ([`LoopConfig::keras`]): the five
+/// [`THESIS_CONDITIONS`], 3 runs each, and the MLP alone repeated 10×.
 pub fn preset_thesis() -> ExperimentConfig {
-    use ReservoirChoice::*;
     ExperimentConfig {
-        conditions: vec![
-            ConditionConfig::new("rebasics-input", Rebasics, Paths::Input),
-            ConditionConfig::new("rebasics-angle", Rebasics, Paths::Angle),
-            ConditionConfig::new("rebasics-both", Rebasics, Paths::Both),
-            ConditionConfig::new("esn-both", Esn, Paths::Both),
-            ConditionConfig::new("esn-theta-both", EsnTheta, Paths::Both),
-        ],
+        conditions: THESIS_CONDITIONS
+            .iter()
+            .map(|&(name, r, p)| ConditionConfig::thesis(name, r, p))
+            .collect(),
         ..base("thesis")
     }
 }
 
-/// Every reservoir × every path (§5.1's missing comparisons), plus the ILC baseline.
+/// The label of an Adam rate in condition names (`3e-4`).
+pub fn rate_label(rate: f64) -> String {
+    format!("{rate:e}")
+}
+
+/// The thesis's grid at the seven [`SENSITIVITY_RATES`] (ESN([y_d; θ]) at the three
+/// [`SENSITIVITY_RATES_ESN_THETA`] only), everything else the thesis's regime, step cap
+/// [`SENSITIVITY_MAX_STEPS`], 3 runs each: which of the thesis's findings depend on the rate it
+/// does not state. Conditions are named `<thesis condition>-lr<rate>` (`rebasics-both-lr1e-3`).
+pub fn preset_thesis_sensitivity() -> ExperimentConfig {
+    let mut conditions = Vec::new();
+    for rate in SENSITIVITY_RATES {
+        for &(name, r, p) in &THESIS_CONDITIONS {
+            if r == ReservoirChoice::EsnTheta && !SENSITIVITY_RATES_ESN_THETA.contains(&rate) {
+                continue;
+            }
+            let mut c = ConditionConfig::thesis(&format!("{name}-lr{}", rate_label(rate)), r, p);
+            c.loop_config.adam.learning_rate = rate;
+            c.loop_config.max_steps = SENSITIVITY_MAX_STEPS;
+            conditions.push(c);
+        }
+    }
+    ExperimentConfig { conditions, ..base("thesis-sensitivity") }
+}
+
+/// The thesis's reBASICS conditions and ESN(y_d) in the thesis's regime, each as the thesis ran
+/// it, with e_θ against the clamped θ_d, with both corrections bounded, and with both options:
+/// what the two deviations the thesis's loop has (e_θ against angles no command reaches,
+/// unbounded corrections) cost. 3 runs each. ESN([y_d; θ]) is left out (its features are
+/// recomputed every step; `thesis` has it).
+pub fn preset_thesis_bounds() -> ExperimentConfig {
+    let mut conditions = Vec::new();
+    for &(name, r, p) in THESIS_CONDITIONS.iter().filter(|c| c.1 != ReservoirChoice::EsnTheta) {
+        for (suffix, clamped, bounded) in [
+            ("", false, false),
+            ("-clamped", true, false),
+            ("-bounded", false, true),
+            ("-clamped-bounded", true, true),
+        ] {
+            let mut c = ConditionConfig::thesis(&format!("{name}{suffix}"), r, p);
+            if clamped {
+                c.loop_config.angle_reference = AngleReference::Clamped;
+            }
+            c.loop_config.bound_input_correction = bounded;
+            c.loop_config.bound_angle_correction = bounded;
+            conditions.push(c);
+        }
+    }
+    ExperimentConfig { mlp_only_repeats: 0, conditions, ..base("thesis-bounds") }
+}
+
+/// Every reservoir × every path (§5.1's missing comparisons) in the thesis's regime, plus the
+/// ILC baseline and purkinje's recommended condition (in purkinje's regime).
 pub fn preset_full(runs: usize) -> ExperimentConfig {
     use ReservoirChoice::*;
     let mut conditions = Vec::new();
     for (r, label) in [(Rebasics, "rebasics"), (Esn, "esn"), (EsnTheta, "esn-theta")] {
         for (p, pl) in [(Paths::Input, "input"), (Paths::Angle, "angle"), (Paths::Both, "both")] {
-            conditions.push(ConditionConfig::new(&format!("{label}-{pl}"), r, p));
+            conditions.push(ConditionConfig::thesis(&format!("{label}-{pl}"), r, p));
         }
     }
     let mut ilc = ConditionConfig::new("ilc-input", None, Paths::Input);
@@ -381,8 +466,10 @@ pub fn preset_full(runs: usize) -> ExperimentConfig {
     ExperimentConfig { runs, conditions, ..base("full") }
 }
 
-/// purkinje's own switches, one at a time and combined, against the thesis's condition
-/// (reBASICS, both paths, Adam, κ = 1, no lead), 3 runs each: the paths alone; a lead
+/// purkinje's own switches, one at a time and combined, against the thesis's condition in
+/// purkinje's normalised readout regime (`both`: reBASICS, both paths, Adam, κ = 1, no lead;
+/// the regime is the same for every condition, so each switch is the one difference), 3 runs
+/// each: the paths alone; a lead
 /// (automatic) and a gain κ = 0.5 on the input path, alone and together (the recommended
 /// condition); the same on both paths; the smoothness penalty on the angle path; the
 /// sequential and alternating schedules; the ridge, LMS, RLS and sign-Hebbian learners on the
@@ -411,7 +498,7 @@ pub fn preset_variants() -> ExperimentConfig {
     ilc.loop_config.learner = Learner::Ilc;
     both_switches(&mut ilc.loop_config);
     let conditions = vec![
-        thesis_condition(),
+        cond("both", Paths::Both, &|_| {}),
         cond("input", Paths::Input, &|_| {}),
         cond("angle", Paths::Angle, &|_| {}),
         cond("input-lead", Paths::Input, &lead),
@@ -431,7 +518,7 @@ pub fn preset_variants() -> ExperimentConfig {
     ExperimentConfig {
         mlp_only_repeats: 0,
         conditions,
-        compare_to: Some("thesis".into()),
+        compare_to: Some("both".into()),
         ..base("variants")
     }
 }
@@ -442,12 +529,90 @@ mod tests {
 
     #[test]
     fn presets_validate_and_round_trip_through_toml() {
-        for cfg in [preset_run(), preset_thesis(), preset_full(2), preset_variants()] {
+        for cfg in [
+            preset_run(),
+            preset_thesis(),
+            preset_thesis_sensitivity(),
+            preset_thesis_bounds(),
+            preset_full(2),
+            preset_variants(),
+        ] {
             cfg.validate().unwrap();
             let text = cfg.to_toml();
             let back = ExperimentConfig::from_toml(&text, "x.toml").unwrap();
             assert_eq!(back, cfg);
         }
+    }
+
+    /// The thesis's readout regime, pinned: what `purkinje experiment thesis` runs.
+    #[test]
+    fn thesis_preset_runs_the_thesis_keras_regime() {
+        use purkinje_control::cerebellum::{AngleReference, TargetMode};
+        use purkinje_control::readout::{AdamParams, Init, Units};
+        let cfg = preset_thesis();
+        let names: Vec<&str> = cfg.conditions.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(
+            names,
+            ["rebasics-input", "rebasics-angle", "rebasics-both", "esn-both", "esn-theta-both"]
+        );
+        assert_eq!(cfg.runs, 3);
+        for (c, (_, reservoir, paths)) in cfg.conditions.iter().zip(THESIS_CONDITIONS) {
+            let l = &c.loop_config;
+            assert_eq!((c.reservoir, l.paths), (reservoir, paths));
+            assert_eq!(l.units, Units::Raw, "raw features and px / % targets");
+            assert_eq!(l.init, Init::GlorotUniform, "a Keras Dense layer's kernel");
+            assert!(l.bias, "a Dense layer's (zero) bias");
+            assert_eq!(
+                l.adam,
+                AdamParams {
+                    learning_rate: 1e-3,
+                    beta1: 0.9,
+                    beta2: 0.999,
+                    epsilon: 1e-7,
+                    epsilon_hat: true
+                },
+                "Keras's Adam() defaults"
+            );
+            assert_eq!(l.epochs, 50, "§4.8: E = 50, one full batch per epoch");
+            assert_eq!(l.learner, Learner::Adam);
+            assert_eq!(l.target_mode, TargetMode::Cumulative);
+            assert_eq!(l.schedule, Schedule::Simultaneous);
+            assert_eq!((l.kappa, l.lead_ticks, l.auto_lead), (1.0, 0, false));
+            assert_eq!(l.patience, 5, "§5.1: stop after 5 steps without a new best");
+            assert_eq!(l.angle_reference, AngleReference::Mlp);
+            assert!(!l.bound_input_correction && !l.bound_angle_correction);
+        }
+        // `purkinje run`'s thesis condition is the thesis's too; purkinje's own keep theirs
+        assert_eq!(thesis_condition().loop_config, LoopConfig::keras());
+        let rec = recommended_condition().loop_config;
+        assert_eq!((rec.units, rec.adam), (Units::Normalised, AdamParams::default()));
+        assert_eq!(rec.adam.learning_rate, 0.1);
+        for c in &preset_variants().conditions {
+            assert_eq!(c.loop_config.units, Units::Normalised, "{}", c.name);
+        }
+    }
+
+    #[test]
+    fn sensitivity_preset_varies_only_the_rate() {
+        let cfg = preset_thesis_sensitivity();
+        let thesis = preset_thesis();
+        assert_eq!(
+            cfg.conditions.len(),
+            4 * SENSITIVITY_RATES.len() + SENSITIVITY_RATES_ESN_THETA.len()
+        );
+        for c in &cfg.conditions {
+            let (base, rate) = c.name.split_once("-lr").unwrap();
+            let rate: f64 = rate.parse().unwrap();
+            assert!(SENSITIVITY_RATES.contains(&rate), "{}", c.name);
+            let t = thesis.conditions.iter().find(|t| t.name == base).unwrap();
+            let mut expected = t.loop_config.clone();
+            expected.adam.learning_rate = rate;
+            expected.max_steps = SENSITIVITY_MAX_STEPS;
+            assert_eq!(c.loop_config, expected, "{}", c.name);
+            assert_eq!(c.reservoir, t.reservoir);
+        }
+        assert_eq!(rate_label(3e-4), "3e-4");
+        assert_eq!(rate_label(0.1), "1e-1");
     }
 
     #[test]

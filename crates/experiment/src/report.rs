@@ -5,41 +5,55 @@
 use std::path::Path;
 
 use purkinje_analysis::{metrics, spectrum};
-use purkinje_control::cerebellum::{Learner, LoopConfig, Paths};
+use purkinje_control::cerebellum::{AngleReference, LoopConfig, Paths};
+use purkinje_control::readout::{Init, Units};
 use purkinje_core::units::TICK_HZ;
 use purkinje_core::{Joints, Matrix, N_JOINTS, Pixel};
 use purkinje_report::doc::{fmt_mean_std, fmt_num, fmt_p};
 use purkinje_report::{
-    ConditionCurves, Figure, FindingsInput, Report, ReportError, Table, Thesis, VsTable,
-    check_findings, figures,
+    ConditionCurves, Figure, Report, ReportError, Table, Thesis, VsTable, check_findings, figures,
 };
 
-use crate::config::{ConditionConfig, ReservoirChoice};
+use crate::config::THESIS_CONDITIONS;
 use crate::runner::ExperimentOutput;
-use crate::summary::{ConditionSummary, Summary};
+use crate::summary::{
+    ConditionSummary, Summary, curves_for, findings_input, main_thesis_group, thesis_groups,
+};
 
-fn thesis_loop(l: &LoopConfig) -> bool {
-    let d = LoopConfig::default();
-    l.learner == Learner::Adam
-        && !l.auto_lead
-        && l.lead_ticks == 0
-        && l.kappa == d.kappa
-        && l.smoothness == 0.0
-        && l.schedule == d.schedule
-        && l.target_mode == d.target_mode
+/// The readout's regime in words (`raw, Glorot, Adam 1e-3 ε̂ 1e-7, bias`).
+fn regime(l: &LoopConfig) -> String {
+    let units = match l.units {
+        Units::Normalised => "normalised",
+        Units::Raw => "raw",
+    };
+    let init = match l.init {
+        Init::Zeros => "W₀ = 0",
+        Init::GlorotUniform => "Glorot W₀",
+    };
+    let eps = if l.adam.epsilon_hat { "ε̂" } else { "ε" };
+    let bias = if l.bias { ", bias" } else { "" };
+    format!(
+        "{units}, {init}{bias}, {} {:e} ({eps} {:e}), {} epochs",
+        format!("{:?}", l.learner).to_lowercase(),
+        l.adam.learning_rate,
+        l.adam.epsilon,
+        l.epochs
+    )
 }
 
-/// The condition that runs the thesis's setting for this reservoir and paths, if any.
-fn find<'a>(
-    out: &ExperimentOutput,
-    s: &'a Summary,
-    reservoir: ReservoirChoice,
-    paths: Paths,
-) -> Option<&'a ConditionSummary> {
-    let c: &ConditionConfig = out.config.conditions.iter().find(|c| {
-        c.reservoir == reservoir && c.loop_config.paths == paths && thesis_loop(&c.loop_config)
-    })?;
-    s.conditions.iter().find(|x| x.name == c.name)
+/// The loop's options beside the thesis's (e_θ reference, bounds) in words, or "—".
+fn options(l: &LoopConfig) -> String {
+    let mut o = Vec::new();
+    if l.angle_reference == AngleReference::Clamped {
+        o.push("e_θ vs clamped θ_d");
+    }
+    if l.bound_input_correction {
+        o.push("ŷ_d in workspace");
+    }
+    if l.bound_angle_correction {
+        o.push("θ̂ in 5–95 %");
+    }
+    if o.is_empty() { "—".into() } else { o.join(", ") }
 }
 
 fn v(text: &str) -> Thesis {
@@ -78,7 +92,7 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
         ));
         let mut t = Table::new(
             "Conditions",
-            ["name", "reservoir", "paths", "learner", "lead", "κ", "schedule"],
+            ["name", "reservoir", "paths", "readout", "lead", "κ", "schedule", "options"],
         );
         for c in &cfg.conditions {
             let l = &c.loop_config;
@@ -86,7 +100,7 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
                 c.name.clone(),
                 c.reservoir.label().to_string(),
                 format!("{:?}", l.paths).to_lowercase(),
-                format!("{:?}", l.learner).to_lowercase(),
+                regime(l),
                 if l.auto_lead {
                     format!("auto (≤ {})", l.max_lead_ticks)
                 } else {
@@ -94,6 +108,7 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
                 },
                 fmt_num(l.kappa, 2),
                 format!("{:?}", l.schedule).to_lowercase(),
+                options(l),
             ]);
         }
         sec.table(t);
@@ -146,6 +161,29 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
             t.push_row(row);
         }
         sec.table(t);
+        let mut t = Table::new(
+            "Corrections over all steps and runs: the largest applied, the most ticks (of a \
+             movement) clamped to 5–95 %, and the ticks where a bound bound",
+            [
+                "condition",
+                "max |c_y| px",
+                "max |c_θ| %",
+                "max clamped ticks",
+                "input bound ticks",
+                "angle bound ticks",
+            ],
+        );
+        for c in &s.conditions {
+            t.push_row([
+                c.name.clone(),
+                fmt_num(c.max_correction_px, 1),
+                fmt_num(c.max_correction_pct, 1),
+                c.max_clamped_ticks.to_string(),
+                c.bound_px_ticks.to_string(),
+                c.bound_pct_ticks.to_string(),
+            ]);
+        }
+        sec.table(t);
         if !s.tests.is_empty() {
             let mut t = Table::new(
                 "Welch's t-test between conditions (best MSE per run)",
@@ -168,12 +206,14 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
         }
     }
 
-    // thesis vs this run
-    let input = find(out, s, ReservoirChoice::Rebasics, Paths::Input);
-    let angle = find(out, s, ReservoirChoice::Rebasics, Paths::Angle);
-    let both = find(out, s, ReservoirChoice::Rebasics, Paths::Both);
-    let esn = find(out, s, ReservoirChoice::Esn, Paths::Both);
-    let esn_theta = find(out, s, ReservoirChoice::EsnTheta, Paths::Both);
+    // thesis vs this run: the thesis's conditions (at Keras's rate when several rates ran)
+    let groups = thesis_groups(cfg);
+    let main = main_thesis_group(&groups);
+    let find = |i: usize| -> Option<&ConditionSummary> {
+        let name = main?.conditions[i].as_ref()?;
+        s.conditions.iter().find(|c| &c.name == name)
+    };
+    let (input, angle, both, esn, esn_theta) = (find(0), find(1), find(2), find(3), find(4));
     let best_of = |c: Option<&ConditionSummary>| {
         c.map_or("not run".to_string(), |c| {
             format!(
@@ -184,52 +224,57 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
             )
         })
     };
-    let mut vs = VsTable::new(format!("Thesis (real Affetto) vs this run ({})", where_run(out)))
-        .row(
-            "noise floor: joint sines replayed against the target",
-            v("MSE 70–120 px² (§4.6)"),
-            format!("{} px²", fmt_num(s.noise_floor_mse_px2, 0)),
-            "",
-        )
-        .row(
-            "MLP alone (step 0)",
-            Thesis::FigureOnly,
-            format!(
-                "{} px²",
-                fmt_num(s.conditions.first().map_or(f64::NAN, |c| c.mlp_only_mse_px2), 0)
-            ),
-            "Fig. 4.10e / 5.5a",
-        )
-        .row(
-            "reBASICS, input path: best MSE",
-            v("just below 1901 px² (3.8 cm)"),
-            best_of(input),
-            "Fig. 5.1",
-        )
-        .row(
-            "reBASICS, angle path: best MSE",
-            v("3604 px² (5.22 cm) within 2 steps, then degrades"),
-            best_of(angle),
-            "Fig. 5.2",
-        )
-        .row(
-            "reBASICS, both paths: best MSE",
-            v("1810 px² (3.7 cm) after 13 steps"),
-            best_of(both),
-            "Fig. 5.3",
-        )
-        .row(
-            "ESN(y_d), both paths: best MSE",
-            Thesis::FigureOnly,
-            best_of(esn),
-            "Fig. 5.4: degrades after step 1",
-        )
-        .row(
-            "ESN([y_d; θ]), both paths",
-            v("near doubling of MSE after step 1, discontinued"),
-            best_of(esn_theta),
-            "§5.1",
-        );
+    let rate_note = match (main, groups.len()) {
+        (Some(g), n) if n > 1 => format!(", Adam rate {:e}", g.learning_rate),
+        _ => String::new(),
+    };
+    let mut vs =
+        VsTable::new(format!("Thesis (real Affetto) vs this run ({}{rate_note})", where_run(out)))
+            .row(
+                "noise floor: joint sines replayed against the target",
+                v("MSE 70–120 px² (§4.6)"),
+                format!("{} px²", fmt_num(s.noise_floor_mse_px2, 0)),
+                "",
+            )
+            .row(
+                "MLP alone (step 0)",
+                Thesis::FigureOnly,
+                format!(
+                    "{} px²",
+                    fmt_num(s.conditions.first().map_or(f64::NAN, |c| c.mlp_only_mse_px2), 0)
+                ),
+                "Fig. 4.10e / 5.5a",
+            )
+            .row(
+                "reBASICS, input path: best MSE",
+                v("just below 1901 px² (3.8 cm)"),
+                best_of(input),
+                "Fig. 5.1",
+            )
+            .row(
+                "reBASICS, angle path: best MSE",
+                v("3604 px² (5.22 cm) within 2 steps, then degrades"),
+                best_of(angle),
+                "Fig. 5.2",
+            )
+            .row(
+                "reBASICS, both paths: best MSE",
+                v("1810 px² (3.7 cm) after 13 steps"),
+                best_of(both),
+                "Fig. 5.3",
+            )
+            .row(
+                "ESN(y_d), both paths: best MSE",
+                Thesis::FigureOnly,
+                best_of(esn),
+                "Fig. 5.4: degrades after step 1",
+            )
+            .row(
+                "ESN([y_d; θ]), both paths",
+                v("near doubling of MSE after step 1, discontinued"),
+                best_of(esn_theta),
+                "§5.1",
+            );
     if !s.mlp_only_repeats_mse_px2.is_empty() {
         let m = &s.mlp_only_repeats_mse_px2;
         vs = vs.row(
@@ -255,16 +300,9 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
     r.section("Thesis vs this run").table(vs.to_table());
 
     // findings: the report crate's fixed rules on the MSE curves of the thesis's conditions
-    let curves_of = |c: Option<&ConditionSummary>| c.map(|c| curves_for(out, &c.name));
-    let input_findings = FindingsInput {
-        rebasics_input: curves_of(input),
-        rebasics_angle: curves_of(angle),
-        rebasics_both: curves_of(both),
-        esn_both: curves_of(esn),
-        esn_theta_both: curves_of(esn_theta),
-    };
+    let input_findings = main.map(|g| findings_input(out, g)).unwrap_or_default();
     let mut t = Table::new(
-        "The thesis's findings (§5.1) checked on this run's MSE curves",
+        format!("The thesis's findings (§5.1) checked on this run's MSE curves{rate_note}"),
         ["finding", "thesis", "rule", "this run", "verdict"],
     );
     for f in check_findings(&input_findings) {
@@ -293,7 +331,49 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
     if !findings.is_empty() {
         sec.list(findings);
     }
+    if !s.sensitivity.is_empty() {
+        sensitivity_section(&mut r, s);
+    }
     r
+}
+
+/// The thesis's findings per Adam rate (`summary.sensitivity`).
+fn sensitivity_section(r: &mut Report, s: &Summary) {
+    let sec = r.section("Sensitivity to the Adam learning rate");
+    sec.paragraph(
+        "The thesis's conditions in its readout regime at each rate, everything else the same; \
+         best MSE px², mean ± std over runs (mean best step). The findings' rules are those of \
+         the table above, applied to each rate's curves.",
+    );
+    let mut head = vec!["Adam rate".to_string()];
+    head.extend(THESIS_CONDITIONS.iter().map(|c| c.0.to_string()));
+    let mut t = Table::new("Best MSE px² (best step) per rate", head);
+    for row in &s.sensitivity {
+        let mut cells = vec![format!("{:e}", row.learning_rate)];
+        for (name, _, _) in THESIS_CONDITIONS {
+            cells.push(row.conditions.get(name).map_or("not run".to_string(), |p| {
+                let std = if p.best_mse_std_px2.is_finite() {
+                    format!(" ± {}", fmt_num(p.best_mse_std_px2, 0))
+                } else {
+                    String::new()
+                };
+                format!("{}{std} ({})", fmt_num(p.best_mse_px2, 0), fmt_num(p.best_step, 1))
+            }));
+        }
+        t.push_row(cells);
+    }
+    sec.table(t);
+    let mut head = vec!["Adam rate".to_string()];
+    head.extend(purkinje_report::thesis::FINDING_KEYS.iter().map(|k| k.replace('_', " ")));
+    let mut t = Table::new("Which of the thesis's findings hold at which rate", head);
+    for row in &s.sensitivity {
+        let mut cells = vec![format!("{:e}", row.learning_rate)];
+        for k in purkinje_report::thesis::FINDING_KEYS {
+            cells.push(row.findings.get(k).cloned().unwrap_or_default());
+        }
+        t.push_row(cells);
+    }
+    sec.table(t);
 }
 
 /// "simulated arm" or the robot's name.
@@ -302,19 +382,6 @@ fn where_run(out: &ExperimentOutput) -> String {
         "simulated arm".into()
     } else {
         out.robot.clone()
-    }
-}
-
-/// The MSE curves of one condition, one per run.
-fn curves_for(out: &ExperimentOutput, name: &str) -> ConditionCurves {
-    ConditionCurves {
-        name: name.to_string(),
-        mse_per_step: out
-            .runs
-            .iter()
-            .filter(|r| r.condition == name)
-            .map(|r| r.mse_px2.clone())
-            .collect(),
     }
 }
 
@@ -392,6 +459,65 @@ pub fn add_figures(r: &mut Report, out: &ExperimentOutput, dir: &Path) {
     }
     let sec = r.section("Figures");
     for (what, fig) in figures {
+        match fig {
+            Ok(f) => {
+                sec.figure(f);
+            }
+            Err(e) => {
+                sec.paragraph(format!("The {what} figure could not be drawn: {e}."));
+            }
+        }
+    }
+}
+
+/// Best MSE and best step against the Adam rate, per thesis condition (when
+/// `summary.sensitivity` has rows).
+pub fn add_sensitivity_figures(r: &mut Report, s: &Summary, dir: &Path) {
+    if s.sensitivity.is_empty() {
+        return;
+    }
+    let series = |value: &dyn Fn(&crate::summary::SensitivityPoint) -> (f64, f64)| {
+        THESIS_CONDITIONS
+            .iter()
+            .map(|(name, _, _)| {
+                let mut rs = figures::RateSeries { name: name.to_string(), ..Default::default() };
+                for row in &s.sensitivity {
+                    if let Some(p) = row.conditions.get(*name) {
+                        let (v, sd) = value(p);
+                        rs.rates.push(row.learning_rate);
+                        rs.values.push(v);
+                        rs.std.push(sd);
+                    }
+                }
+                rs
+            })
+            .filter(|rs| !rs.rates.is_empty())
+            .collect::<Vec<_>>()
+    };
+    let figs = [
+        (
+            "best MSE vs rate",
+            figures::versus_rate(
+                dir,
+                "sensitivity-best-mse",
+                "Best MSE per Adam rate (mean ± std over runs)",
+                "best MSE (px²)",
+                &series(&|p| (p.best_mse_px2, p.best_mse_std_px2)),
+            ),
+        ),
+        (
+            "best step vs rate",
+            figures::versus_rate(
+                dir,
+                "sensitivity-best-step",
+                "Best training step per Adam rate (mean over runs)",
+                "best step",
+                &series(&|p| (p.best_step, f64::NAN)),
+            ),
+        ),
+    ];
+    let sec = r.section("Figures: sensitivity to the Adam rate");
+    for (what, fig) in figs {
         match fig {
             Ok(f) => {
                 sec.figure(f);
@@ -546,5 +672,6 @@ fn movement_figures(out: &ExperimentOutput, dir: &Path) -> Vec<(String, Result<F
 pub fn write_report(out: &ExperimentOutput, s: &Summary, dir: &Path) -> Result<(), ReportError> {
     let mut r = build_report(out, s);
     add_figures(&mut r, out, dir);
+    add_sensitivity_figures(&mut r, s, dir);
     r.write(dir).map(|_| ())
 }

@@ -20,8 +20,10 @@ use std::sync::{Arc, Mutex};
 
 use purkinje_arm::SimArm;
 use purkinje_arm::target::{TargetRecording, record_target, replay_mse};
+use purkinje_arm::workspace::Extent;
 use purkinje_control::babble::babble;
 use purkinje_control::cerebellum::{CerebellarLoop, LoopError, LoopState, StepOutcome};
+use purkinje_control::dataset::Dataset;
 use purkinje_control::movement::{MovementTiming, play};
 use purkinje_control::target::{Target, mse_px2};
 use purkinje_core::io::{Table, write_atomic, write_json};
@@ -231,6 +233,11 @@ pub struct SharedInfo {
     pub target_gap_px: f64,
     /// MLP-only MSE of each repeat (warm-up baseline, Fig. 4.10e), px².
     pub mlp_only_repeats_mse_px2: Vec<f64>,
+    /// Bounding box of the babbled (seen) pixels, the MLP's training domain: the box
+    /// `bound_input_correction` keeps ŷ_d in (absent from results written before it existed:
+    /// then read from the saved dataset).
+    #[serde(default)]
+    pub workspace_px: Option<Extent>,
 }
 
 /// The shared stages' products.
@@ -262,6 +269,21 @@ pub struct RunResult {
     pub stop: String,
     /// Lead used.
     pub lead_ticks: usize,
+    /// Per step: largest |c_y| applied, px.
+    #[serde(default)]
+    pub max_correction_px: Vec<f64>,
+    /// Per step: largest |c_θ| applied, %.
+    #[serde(default)]
+    pub max_correction_pct: Vec<f64>,
+    /// Per step: ticks whose command was clamped to 5–95 %.
+    #[serde(default)]
+    pub clamped_ticks: Vec<usize>,
+    /// Per step: ticks where the input-path bound bound.
+    #[serde(default)]
+    pub bound_px_ticks: Vec<usize>,
+    /// Per step: ticks where the angle-path bound bound.
+    #[serde(default)]
+    pub bound_pct_ticks: Vec<usize>,
 }
 
 /// Everything the experiment produced, for reports.
@@ -326,7 +348,13 @@ fn shared_stage(
     let info_path = sdir.join("shared.json");
     if info_path.exists() {
         let text = std::fs::read_to_string(&info_path).map_err(io("reading shared.json"))?;
-        let info: SharedInfo = serde_json::from_str(&text).map_err(io("parsing shared.json"))?;
+        let mut info: SharedInfo =
+            serde_json::from_str(&text).map_err(io("parsing shared.json"))?;
+        if info.workspace_px.is_none() {
+            let data =
+                Dataset::load(&sdir.join("dataset")).map_err(stage("loading the dataset"))?;
+            info.workspace_px = Extent::of(data.valid_pixels());
+        }
         let ik = IkModel::load(&sdir.join("ik.json")).map_err(stage("loading the MLP"))?;
         let text =
             std::fs::read_to_string(sdir.join("target.json")).map_err(io("reading target.json"))?;
@@ -380,6 +408,7 @@ fn shared_stage(
         noise_floor_mse_px2: noise,
         target_gap_px: target.gap_after_px,
         mlp_only_repeats_mse_px2: mlp_only,
+        workspace_px: Extent::of(data.valid_pixels()),
     };
     write_json(&info_path, &info).map_err(io("writing shared.json"))?;
     Ok(Shared { ik, target, info })
@@ -547,6 +576,8 @@ fn write_log(dir: &Path, state: &LoopState) -> Result<(), ExperimentError> {
         "is_best",
         "lost_ticks",
         "clamped_ticks",
+        "bound_px_ticks",
+        "bound_pct_ticks",
         "max_correction_px",
         "max_correction_pct",
         "lead_ticks",
@@ -566,6 +597,8 @@ fn write_log(dir: &Path, state: &LoopState) -> Result<(), ExperimentError> {
             f64::from(u8::from(s.is_best)),
             s.lost_ticks as f64,
             s.clamped_ticks as f64,
+            s.bound_px_ticks as f64,
+            s.bound_pct_ticks as f64,
             s.max_correction_px,
             s.max_correction_pct,
             s.lead_ticks as f64,
@@ -636,8 +669,13 @@ fn run_job(
             CerebellarLoop::from_state(cond.loop_config.clone(), target.clone(), state)
                 .map_err(lerr)?
         } else {
-            CerebellarLoop::new(cond.loop_config.clone(), target.clone()).map_err(lerr)?
+            CerebellarLoop::new(cond.loop_config.clone(), target.clone())
+                .map_err(lerr)?
+                .with_init_seed(derive_seed(cfg.seeds.reservoir, "readout", run as u64))
         };
+        if let Some(w) = shared.info.workspace_px {
+            lp.set_workspace(w);
+        }
         match features {
             Some(Features::Static(m)) => lp.set_features(m).map_err(lerr)?,
             Some(Features::Theta { ensemble, scaling, .. }) => {
@@ -682,6 +720,11 @@ fn run_job(
         steps: s.log.len(),
         stop: s.stopped.map_or_else(|| "not stopped".to_string(), |r| r.to_string()),
         lead_ticks: s.lead_ticks,
+        max_correction_px: s.log.iter().map(|l| l.max_correction_px).collect(),
+        max_correction_pct: s.log.iter().map(|l| l.max_correction_pct).collect(),
+        clamped_ticks: s.log.iter().map(|l| l.clamped_ticks).collect(),
+        bound_px_ticks: s.log.iter().map(|l| l.bound_px_ticks).collect(),
+        bound_pct_ticks: s.log.iter().map(|l| l.bound_pct_ticks).collect(),
     };
     write_json(&result_path, &result).map_err(io("writing result.json"))?;
     Ok(result)

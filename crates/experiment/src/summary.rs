@@ -1,5 +1,7 @@
 //! Aggregates over runs (Fig. 5.5a/b), Welch's t-tests between conditions, the degree of
-//! correlation per ensemble (Table 5.1), and `summary.json`.
+//! correlation per ensemble (Table 5.1), the thesis's findings per Adam rate when the
+//! experiment runs the thesis's conditions at several rates ([`Sensitivity`]), and
+//! `summary.json`.
 
 use std::collections::BTreeMap;
 
@@ -9,7 +11,10 @@ use purkinje_analysis::stats::compare;
 use purkinje_core::units::CM_PER_PX;
 use serde::{Deserialize, Serialize};
 
-use crate::config::ReservoirChoice;
+use purkinje_control::cerebellum::{AngleReference, Learner, LoopConfig};
+use purkinje_report::{ConditionCurves, FindingsInput, check_findings};
+
+use crate::config::{ExperimentConfig, ReservoirChoice, THESIS_CONDITIONS};
 use crate::runner::{ExperimentOutput, RunResult};
 
 /// One condition over its runs.
@@ -43,6 +48,21 @@ pub struct ConditionSummary {
     pub lead_ticks: Vec<usize>,
     /// Number of runs.
     pub runs: usize,
+    /// Largest |c_y| applied in any step of any run, px.
+    #[serde(default)]
+    pub max_correction_px: f64,
+    /// Largest |c_θ| applied in any step of any run, %.
+    #[serde(default)]
+    pub max_correction_pct: f64,
+    /// Most ticks clamped to 5–95 % in one movement (of 600), any step, any run.
+    #[serde(default)]
+    pub max_clamped_ticks: usize,
+    /// Ticks where the input-path bound bound, summed over steps and runs.
+    #[serde(default)]
+    pub bound_px_ticks: usize,
+    /// Ticks where the angle-path bound bound, summed over steps and runs.
+    #[serde(default)]
+    pub bound_pct_ticks: usize,
 }
 
 /// Welch's t-test between two conditions' best MSEs.
@@ -108,9 +128,157 @@ pub struct Summary {
     pub mlp_only_repeats_mse_px2: Vec<f64>,
     /// Welch's t-tests between every pair of conditions (best MSE per run).
     pub tests: Vec<PairTest>,
+    /// The thesis's conditions and findings per Adam rate, ascending (only when the experiment
+    /// runs them at two or more rates, e.g. `thesis-sensitivity`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sensitivity: Vec<Sensitivity>,
     /// Wall-clock seconds of the whole command (not part of any result file compared for
     /// determinism).
     pub seconds: f64,
+}
+
+/// One thesis condition at one Adam rate.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SensitivityPoint {
+    /// The experiment's condition.
+    pub condition: String,
+    /// Mean best MSE over runs, px².
+    pub best_mse_px2: f64,
+    /// Its sample std (NaN with one run), px².
+    pub best_mse_std_px2: f64,
+    /// Mean best step over runs.
+    pub best_step: f64,
+    /// Runs.
+    pub runs: usize,
+}
+
+/// The thesis's conditions and the verdicts of its four findings at one Adam rate.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Sensitivity {
+    /// Adam's learning rate.
+    pub learning_rate: f64,
+    /// By thesis condition name (`rebasics-input`, … `esn-theta-both`), those run at this rate.
+    pub conditions: BTreeMap<String, SensitivityPoint>,
+    /// By finding key (`rebasics_beats_esn`, …): "holds", "does not hold" or "not tested".
+    pub findings: BTreeMap<String, String>,
+}
+
+/// True for the thesis's loop: Adam, no lead, κ = 1, no smoothness, simultaneous paths,
+/// cumulative target, e_θ against the MLP's θ_d, no bounds (any readout regime or rate).
+pub fn is_thesis_loop(l: &LoopConfig) -> bool {
+    let d = LoopConfig::default();
+    l.learner == Learner::Adam
+        && !l.auto_lead
+        && l.lead_ticks == 0
+        && l.kappa == d.kappa
+        && l.smoothness == 0.0
+        && l.schedule == d.schedule
+        && l.target_mode == d.target_mode
+        && l.angle_reference == AngleReference::Mlp
+        && !l.bound_input_correction
+        && !l.bound_angle_correction
+}
+
+/// The experiment's conditions that run the thesis's five ([`THESIS_CONDITIONS`]) at one Adam
+/// rate: for each, the first condition with that reservoir, those paths and the thesis's loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThesisGroup {
+    /// Adam's learning rate.
+    pub learning_rate: f64,
+    /// The condition name for each of [`THESIS_CONDITIONS`], in order (None: not run).
+    pub conditions: [Option<String>; 5],
+}
+
+/// The thesis's conditions grouped by Adam rate, ascending (empty when none is run).
+pub fn thesis_groups(cfg: &ExperimentConfig) -> Vec<ThesisGroup> {
+    let mut groups: Vec<ThesisGroup> = Vec::new();
+    for c in cfg.conditions.iter().filter(|c| is_thesis_loop(&c.loop_config)) {
+        let Some(i) = THESIS_CONDITIONS
+            .iter()
+            .position(|&(_, r, p)| r == c.reservoir && p == c.loop_config.paths)
+        else {
+            continue;
+        };
+        let rate = c.loop_config.adam.learning_rate;
+        let g = match groups.iter().position(|g| g.learning_rate == rate) {
+            Some(g) => &mut groups[g],
+            None => {
+                groups.push(ThesisGroup { learning_rate: rate, conditions: Default::default() });
+                groups.last_mut().expect("just pushed")
+            }
+        };
+        if g.conditions[i].is_none() {
+            g.conditions[i] = Some(c.name.clone());
+        }
+    }
+    groups.sort_by(|a, b| a.learning_rate.total_cmp(&b.learning_rate));
+    groups
+}
+
+/// The group the report's main thesis tables use: the only one, else the one at Keras's
+/// default rate (1e-3, the `thesis` preset's), else the first.
+pub fn main_thesis_group(groups: &[ThesisGroup]) -> Option<&ThesisGroup> {
+    let keras = purkinje_control::readout::AdamParams::keras().learning_rate;
+    groups.iter().find(|g| g.learning_rate == keras).or_else(|| groups.first())
+}
+
+/// The MSE curves of one condition, one per run.
+pub fn curves_for(out: &ExperimentOutput, name: &str) -> ConditionCurves {
+    ConditionCurves {
+        name: name.to_string(),
+        mse_per_step: out
+            .runs
+            .iter()
+            .filter(|r| r.condition == name)
+            .map(|r| r.mse_px2.clone())
+            .collect(),
+    }
+}
+
+/// The findings' input for one group of thesis conditions.
+pub fn findings_input(out: &ExperimentOutput, g: &ThesisGroup) -> FindingsInput {
+    let c = |i: usize| g.conditions[i].as_deref().map(|n| curves_for(out, n));
+    FindingsInput {
+        rebasics_input: c(0),
+        rebasics_angle: c(1),
+        rebasics_both: c(2),
+        esn_both: c(3),
+        esn_theta_both: c(4),
+    }
+}
+
+fn sensitivity(out: &ExperimentOutput, conditions: &[ConditionSummary]) -> Vec<Sensitivity> {
+    let groups = thesis_groups(&out.config);
+    if groups.len() < 2 {
+        return Vec::new();
+    }
+    groups
+        .iter()
+        .map(|g| {
+            let mut points = BTreeMap::new();
+            for (i, name) in g.conditions.iter().enumerate() {
+                let Some(cs) = name.as_ref().and_then(|n| conditions.iter().find(|c| &c.name == n))
+                else {
+                    continue;
+                };
+                points.insert(
+                    THESIS_CONDITIONS[i].0.to_string(),
+                    SensitivityPoint {
+                        condition: cs.name.clone(),
+                        best_mse_px2: cs.best_mse_px2,
+                        best_mse_std_px2: cs.best_mse_std_px2,
+                        best_step: cs.best_step,
+                        runs: cs.runs,
+                    },
+                );
+            }
+            let findings = check_findings(&findings_input(out, g))
+                .into_iter()
+                .map(|f| (f.key.to_string(), f.verdict.text().to_string()))
+                .collect();
+            Sensitivity { learning_rate: g.learning_rate, conditions: points, findings }
+        })
+        .collect()
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -144,6 +312,21 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
             stops: runs.iter().map(|r| r.stop.clone()).collect(),
             lead_ticks: runs.iter().map(|r| r.lead_ticks).collect(),
             runs: runs.len(),
+            max_correction_px: runs
+                .iter()
+                .flat_map(|r| r.max_correction_px.iter().copied())
+                .fold(0.0, f64::max),
+            max_correction_pct: runs
+                .iter()
+                .flat_map(|r| r.max_correction_pct.iter().copied())
+                .fold(0.0, f64::max),
+            max_clamped_ticks: runs
+                .iter()
+                .flat_map(|r| r.clamped_ticks.iter().copied())
+                .max()
+                .unwrap_or(0),
+            bound_px_ticks: runs.iter().flat_map(|r| r.bound_px_ticks.iter()).sum(),
+            bound_pct_ticks: runs.iter().flat_map(|r| r.bound_pct_ticks.iter()).sum(),
         });
     }
     let best_idx = conditions
@@ -205,6 +388,7 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
             Correlation { raw: d.raw, centred: d.centred, modules: f.cols },
         );
     }
+    let sensitivity = sensitivity(out, &conditions);
     Summary {
         name: cfg.name.clone(),
         robot: out.robot.clone(),
@@ -219,6 +403,7 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
         noise_floor_mse_px2: mean(&out.shared.info.noise_floor_mse_px2),
         mlp_only_repeats_mse_px2: out.shared.info.mlp_only_repeats_mse_px2.clone(),
         tests,
+        sensitivity,
         seconds,
     }
 }

@@ -16,6 +16,7 @@
 //! | [`mafd_per_joint`] | Fig. 5.18 |
 //! | [`reservoir_outputs`] | Fig. 5.11/5.12 |
 //! | [`spectrum`], [`spectrum_bands`] | Fig. 5.14/5.15 |
+//! | [`versus_rate`] | not in the thesis: best MSE / best step per Adam rate |
 //!
 //! [`Report`]: crate::doc::Report
 
@@ -83,6 +84,49 @@ pub fn mse_per_step(
         "MSE per training step, mean ± std over runs (thesis Fig. 5.5a); dashed: the MLP alone \
          repeated with rests",
     ))
+}
+
+/// One condition's values at each Adam rate ([`versus_rate`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RateSeries {
+    /// Condition name (legend).
+    pub name: String,
+    /// Adam rates (> 0).
+    pub rates: Vec<f64>,
+    /// The value at each rate (e.g. mean best MSE over runs); NaN: not run.
+    pub values: Vec<f64>,
+    /// Its ±band (e.g. std over runs); empty or NaN: none.
+    pub std: Vec<f64>,
+}
+
+/// A quantity per condition against the Adam rate on a log axis (x = log₁₀ rate): the
+/// `thesis-sensitivity` figures (best MSE vs rate, best step vs rate).
+pub fn versus_rate(
+    dir: &Path,
+    file: &str,
+    title: &str,
+    y_label: &str,
+    series: &[RateSeries],
+) -> Result<Figure, PlotError> {
+    let p = LinePlot {
+        title: title.into(),
+        x_label: "log₁₀ Adam learning rate".into(),
+        y_label: y_label.into(),
+        series: series
+            .iter()
+            .map(|s| BandSeries {
+                name: s.name.clone(),
+                x: s.rates.iter().map(|r| r.log10()).collect(),
+                mean: s.values.clone(),
+                std: s.std.clone(),
+                dashed: false,
+            })
+            .collect(),
+        y_from_zero: true,
+        markers: true,
+    };
+    let files = plot::line_bands(&p, &base(dir, file), PlotSize::default())?;
+    Ok(Figure::from_plot(&files, dir, format!("{title} (x: log₁₀ of the Adam rate)")))
 }
 
 /// Best RMSE per run (√ of the run's lowest MSE), mean ± std over runs per condition, in px.

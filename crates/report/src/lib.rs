@@ -64,4 +64,4 @@ pub mod thesis;
 
 pub use doc::{Block, Figure, Report, ReportError, Section, Table, Thesis, VsRow, VsTable};
 pub use plot::{PlotError, PlotFiles, PlotSize};
-pub use thesis::{ConditionCurves, Finding, FindingsInput, Verdict, check_findings};
+pub use thesis::{ConditionCurves, FINDING_KEYS, Finding, FindingsInput, Verdict, check_findings};

@@ -232,6 +232,9 @@ impl Verdict {
 /// One of the thesis's findings checked against this run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Finding {
+    /// Stable key (`rebasics_beats_esn`, `esn_theta_collapses`, `angle_fast_then_degrades`,
+    /// `both_faster_and_lower`), e.g. for JSON.
+    pub key: &'static str,
     /// The claim, as the thesis makes it.
     pub claim: &'static str,
     /// What the thesis measured.
@@ -274,23 +277,39 @@ pub fn check_findings(input: &FindingsInput) -> Vec<Finding> {
     ]
 }
 
-fn not_tested(claim: &'static str, thesis: &'static str, rule: &'static str, why: &str) -> Finding {
-    Finding { claim, thesis, rule, measured: why.to_string(), verdict: Verdict::NotTested }
+/// The keys of the four findings, in [`check_findings`]'s order.
+pub const FINDING_KEYS: [&str; 4] = [
+    "rebasics_beats_esn",
+    "esn_theta_collapses",
+    "angle_fast_then_degrades",
+    "both_faster_and_lower",
+];
+
+fn not_tested(
+    key: &'static str,
+    claim: &'static str,
+    thesis: &'static str,
+    rule: &'static str,
+    why: &str,
+) -> Finding {
+    Finding { key, claim, thesis, rule, measured: why.to_string(), verdict: Verdict::NotTested }
 }
 
 fn rebasics_beats_esn(input: &FindingsInput) -> Finding {
+    const KEY: &str = FINDING_KEYS[0];
     const CLAIM: &str = "reBASICS beats the ESN ensemble";
     const THESIS: &str = "reBASICS both 1810 px²; ESN(y_d) both barely below the MLP alone";
     const RULE: &str = "mean best MSE of reBASICS (both) < that of ESN(y_d) (both)";
     let (Some(r), Some(e)) = (&input.rebasics_both, &input.esn_both) else {
-        return not_tested(CLAIM, THESIS, RULE, "reBASICS both or ESN(y_d) both not run");
+        return not_tested(KEY, CLAIM, THESIS, RULE, "reBASICS both or ESN(y_d) both not run");
     };
     let (rb, eb) = (r.best_per_run(), e.best_per_run());
     if rb.is_empty() || eb.is_empty() {
-        return not_tested(CLAIM, THESIS, RULE, "no finite MSE");
+        return not_tested(KEY, CLAIM, THESIS, RULE, "no finite MSE");
     }
     let (mr, me) = (mean(&rb), mean(&eb));
     Finding {
+        key: KEY,
         claim: CLAIM,
         thesis: THESIS,
         rule: RULE,
@@ -307,21 +326,23 @@ fn rebasics_beats_esn(input: &FindingsInput) -> Finding {
 }
 
 fn esn_theta_collapses(input: &FindingsInput) -> Finding {
+    const KEY: &str = FINDING_KEYS[1];
     const CLAIM: &str = "the ESN ensemble driven by [y_d; θ] collapses";
     const THESIS: &str = "MSE near doubled after the first training step, then worse";
     const RULE: &str =
         "mean MSE at step 1 > mean MSE at step 0 (MLP alone), and best step ≤ 1 in most runs";
     let Some(c) = &input.esn_theta_both else {
-        return not_tested(CLAIM, THESIS, RULE, "ESN([y_d; θ]) not run");
+        return not_tested(KEY, CLAIM, THESIS, RULE, "ESN([y_d; θ]) not run");
     };
     let curve = c.mean_curve();
     let (Some(&s0), Some(&s1)) = (curve.first(), curve.get(1)) else {
-        return not_tested(CLAIM, THESIS, RULE, "fewer than 2 steps recorded");
+        return not_tested(KEY, CLAIM, THESIS, RULE, "fewer than 2 steps recorded");
     };
     if !(s0.is_finite() && s1.is_finite()) {
         // a non-finite MSE after the first update is a collapse in the plainest sense
         let verdict = if s0.is_finite() { Verdict::Holds } else { Verdict::NotTested };
         return Finding {
+            key: KEY,
             claim: CLAIM,
             thesis: THESIS,
             rule: RULE,
@@ -333,6 +354,7 @@ fn esn_theta_collapses(input: &FindingsInput) -> Finding {
     let early = steps.iter().filter(|&&s| s <= 1).count();
     let holds = s1 > s0 && 2 * early > steps.len();
     Finding {
+        key: KEY,
         claim: CLAIM,
         thesis: THESIS,
         rule: RULE,
@@ -348,21 +370,23 @@ fn esn_theta_collapses(input: &FindingsInput) -> Finding {
 }
 
 fn angle_fast_then_degrades(input: &FindingsInput) -> Finding {
+    const KEY: &str = FINDING_KEYS[2];
     const CLAIM: &str = "the angle path alone improves fast, then degrades";
     const THESIS: &str = "best 3604 px² within 2 training steps, degrading afterwards";
     const RULE: &str = "median best step ≤ 3, and the mean last MSE > 1.1 × the mean best MSE";
     let Some(c) = &input.rebasics_angle else {
-        return not_tested(CLAIM, THESIS, RULE, "reBASICS angle path not run");
+        return not_tested(KEY, CLAIM, THESIS, RULE, "reBASICS angle path not run");
     };
     let steps = c.best_step_per_run();
     let best = c.best_per_run();
     let lasts: Vec<f64> = c.mse_per_step.iter().filter_map(|r| r.last().copied()).collect();
     let Some(med) = median(steps) else {
-        return not_tested(CLAIM, THESIS, RULE, "no finite MSE");
+        return not_tested(KEY, CLAIM, THESIS, RULE, "no finite MSE");
     };
     let (mb, ml) = (mean(&best), mean(&lasts));
     let degrades = !ml.is_finite() || ml > 1.1 * mb;
     Finding {
+        key: KEY,
         claim: CLAIM,
         thesis: THESIS,
         rule: RULE,
@@ -378,6 +402,7 @@ fn angle_fast_then_degrades(input: &FindingsInput) -> Finding {
 }
 
 fn both_faster_and_lower(input: &FindingsInput) -> Finding {
+    const KEY: &str = FINDING_KEYS[3];
     const CLAIM: &str =
         "both paths together reach the input path's level in fewer steps and end slightly lower";
     const THESIS: &str = "both 1810 px² vs input path 1901 px²";
@@ -385,11 +410,11 @@ fn both_faster_and_lower(input: &FindingsInput) -> Finding {
                         comes within 5 % of the input path's best before the input path's mean \
                         curve reaches its best";
     let (Some(b), Some(i)) = (&input.rebasics_both, &input.rebasics_input) else {
-        return not_tested(CLAIM, THESIS, RULE, "reBASICS both or input path not run");
+        return not_tested(KEY, CLAIM, THESIS, RULE, "reBASICS both or input path not run");
     };
     let (bb, ib) = (b.best_per_run(), i.best_per_run());
     if bb.is_empty() || ib.is_empty() {
-        return not_tested(CLAIM, THESIS, RULE, "no finite MSE");
+        return not_tested(KEY, CLAIM, THESIS, RULE, "no finite MSE");
     }
     let (mb, mi) = (mean(&bb), mean(&ib));
     let (cb, ci) = (b.mean_curve(), i.mean_curve());
@@ -403,6 +428,7 @@ fn both_faster_and_lower(input: &FindingsInput) -> Finding {
     let faster = matches!((both_reach, input_best_step), (Some(r), Some(s)) if r < s);
     let step_text = |s: Option<usize>| s.map_or("never".to_string(), |s| format!("step {s}"));
     Finding {
+        key: KEY,
         claim: CLAIM,
         thesis: THESIS,
         rule: RULE,

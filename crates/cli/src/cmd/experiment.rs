@@ -1,5 +1,6 @@
-//! `purkinje experiment thesis|full|variants|run|FILE`: run an experiment (conditions × runs) into a
-//! results directory, with progress, then print the per-condition summary.
+//! `purkinje experiment thesis|thesis-sensitivity|thesis-bounds|full|variants|run|FILE`: run an
+//! experiment (conditions × runs) into a results directory, with progress, then print the
+//! per-condition summary (and, for a sweep of Adam rates, the findings per rate).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -18,9 +19,12 @@ use crate::output::Output;
 /// Arguments of `purkinje experiment`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A preset (`thesis`: the thesis's grid; `full`: every reservoir × every path;
-    /// `variants`: purkinje's switches — lead, κ, smoothness, schedules, learners, ILC —
-    /// against the thesis's condition; `run`: the main job's two conditions) or a TOML file
+    /// A preset (`thesis`: the thesis's grid in its Keras readout regime;
+    /// `thesis-sensitivity`: that grid at 7 Adam rates, step cap 60 — which findings depend on
+    /// the rate; `thesis-bounds`: the thesis's conditions with e_θ against the clamped angles
+    /// and bounded corrections; `full`: every reservoir × every path; `variants`: purkinje's
+    /// switches — lead, κ, smoothness, schedules, learners, ILC — against the thesis's
+    /// condition in purkinje's regime; `run`: the main job's two conditions) or a TOML file
     /// (`purkinje config --default` prints one).
     pub experiment: String,
     /// Runs (seeded repetitions) per condition (default: the config's; the presets use 3).
@@ -234,6 +238,20 @@ pub fn print_summary(
             c.mlp_only_mse_px2,
             100.0 * c.best_mse_px2 / c.mlp_only_mse_px2
         ));
+    }
+    if !summary.sensitivity.is_empty() {
+        out.text(format!(
+            "{:<9} {}",
+            "Adam rate",
+            purkinje_report::FINDING_KEYS.map(|k| format!("{k:<26}")).join(" ")
+        ));
+        for row in &summary.sensitivity {
+            let verdicts: Vec<String> = purkinje_report::FINDING_KEYS
+                .iter()
+                .map(|k| format!("{:<26}", row.findings.get(*k).map_or("", String::as_str)))
+                .collect();
+            out.text(format!("{:<9} {}", format!("{:e}", row.learning_rate), verdicts.join(" ")));
+        }
     }
     out.text(format!(
         "noise floor (sines replayed): {:.0} px²; best: {} ({:.0} px², {:.2} cm); {:.0} s; results in {}",
