@@ -144,6 +144,12 @@ pub struct ExperimentConfig {
     pub name: String,
     /// Seeds.
     pub seeds: Seeds,
+    /// An arm description file (`ARM.toml`, e.g. from `purkinje sim fit`; a relative path is
+    /// taken from the config file's folder) whose values replace `[sim]`. It is read when the
+    /// config is loaded: the resolved config saved with the results has the values in `[sim]`
+    /// and no `arm` key, so a resumed run never depends on the file again.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arm: Option<std::path::PathBuf>,
     /// The simulated arm.
     pub sim: SimArmParams,
     /// Motor babbling (Algorithm 1).
@@ -193,6 +199,17 @@ pub enum ExperimentConfigError {
         /// Which key and what is expected.
         #[source]
         source: ConfigError,
+    },
+    /// The `arm` file cannot be used (the message names the key).
+    #[error("{path}: arm = {arm:?}: {source}")]
+    Arm {
+        /// The config file.
+        path: String,
+        /// The arm file as given.
+        arm: std::path::PathBuf,
+        /// What is wrong with it.
+        #[source]
+        source: purkinje_arm::ArmFileError,
     },
     /// Not a preset name and no such file.
     #[error("'{0}' is neither a preset ({presets}) nor a readable file", presets = PRESETS.join(", "))]
@@ -283,10 +300,17 @@ impl ExperimentConfig {
 
     /// Parses and validates TOML text (`path` is only used in messages).
     pub fn from_toml(text: &str, path: &str) -> Result<Self, ExperimentConfigError> {
-        let cfg: Self = toml::from_str(text).map_err(|e| ExperimentConfigError::Parse {
+        let mut cfg: Self = toml::from_str(text).map_err(|e| ExperimentConfigError::Parse {
             path: path.into(),
             message: e.to_string(),
         })?;
+        if let Some(arm) = cfg.arm.take() {
+            let base = std::path::Path::new(path).parent().unwrap_or(std::path::Path::new("."));
+            let file = if arm.is_absolute() { arm.clone() } else { base.join(&arm) };
+            cfg.sim = purkinje_arm::ArmFile::read(&file)
+                .map_err(|source| ExperimentConfigError::Arm { path: path.into(), arm, source })?
+                .arm;
+        }
         cfg.validate()
             .map_err(|source| ExperimentConfigError::Invalid { path: path.into(), source })?;
         Ok(cfg)
@@ -351,6 +375,7 @@ fn base(name: &str) -> ExperimentConfig {
     ExperimentConfig {
         name: name.into(),
         seeds: Seeds::default(),
+        arm: None,
         sim: SimArmParams::default(),
         babble: BabbleConfig::default(),
         ik: MlpConfig::default(),
@@ -526,6 +551,27 @@ pub fn preset_variants() -> ExperimentConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_arm_key_loads_the_arm_file_relative_to_the_config() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut arm = purkinje_arm::ArmFile::default_arm();
+        arm.arm.joints[3].bias_kpa = -3.25;
+        arm.write(&dir.path().join("my-arm.toml")).unwrap();
+        let cfg_path = dir.path().join("exp.toml");
+        let text = format!("arm = \"my-arm.toml\"\n{}", preset_run().to_toml());
+        let cfg = ExperimentConfig::from_toml(&text, &cfg_path.display().to_string()).unwrap();
+        assert_eq!(cfg.sim.joints[3].bias_kpa, -3.25);
+        assert_eq!(cfg.arm, None, "the resolved config carries the values, not the path");
+        assert!(!cfg.to_toml().contains("arm = "));
+        // a partial arm file is an error naming the config, the arm file and the key
+        std::fs::write(dir.path().join("bad.toml"), "[arm]\ncoupling = 0.03\n").unwrap();
+        let text = format!("arm = \"bad.toml\"\n{}", preset_run().to_toml());
+        let err = ExperimentConfig::from_toml(&text, &cfg_path.display().to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("exp.toml") && err.contains("missing key `arm."), "{err}");
+    }
 
     #[test]
     fn presets_validate_and_round_trip_through_toml() {
