@@ -59,6 +59,7 @@ used_steps = 120
         force: false,
         threads: Some(2),
         stop_after_steps: None,
+        cancel: None,
     };
     let out = run_experiment(&cfg, &opts, &|_| {}).unwrap();
     let s = summarize(&out, 0.0);
