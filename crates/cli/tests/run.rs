@@ -19,6 +19,10 @@ neurons = 30
 name = "thesis"
 reservoir = "rebasics"
 [conditions.loop]
+units = "raw"
+init = "glorot_uniform"
+bias = true
+adam = { learning_rate = 1e-3, epsilon = 1e-7, epsilon_hat = true }
 max_steps = 3
 timing = { settle_ticks = 30, rest_ticks = 30 }
 [[conditions]]
@@ -303,5 +307,5 @@ fn regression_config_prints_every_preset_experiment_accepts() {
     let o = bin().args(["config", "--preset", "nonsense"]).output().unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("thesis, full, variants, run"), "{err}");
+    assert!(err.contains(&purkinje_experiment::config::PRESETS.join(", ")), "{err}");
 }

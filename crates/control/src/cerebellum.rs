@@ -885,7 +885,9 @@ impl CerebellarLoop {
         }
 
         // the movement (online learners update W between ticks)
-        let rec: std::cell::RefCell<(Vec<Joints>, Vec<[f64; N_OUT]>, [usize; 3])> =
+        // per tick θ_d and c; counts of clamped, input-bound and angle-bound ticks
+        type Recorded = (Vec<Joints>, Vec<[f64; N_OUT]>, [usize; 3]);
+        let rec: std::cell::RefCell<Recorded> =
             std::cell::RefCell::new((Vec::with_capacity(n), Vec::with_capacity(n), [0; 3]));
         let timing = self.config.timing;
         let target = self.target.pos_px.clone();

@@ -4,7 +4,8 @@
 //!   [`purkinje_core::Robot`], and the dataset it produces.
 //! - [`target`]: the target movement y_d (600 × 2 px), CSV/`.npy` I/O, the movement MSE.
 //! - [`movement`]: playing one movement on any robot (settle, 600 ticks, rest), lag estimate.
-//! - [`readout`]: the linear readout c = W_out r̃ in normalised units, Adam, ridge, LMS,
+//! - [`readout`]: the linear readout c = W_out r in normalised units (purkinje) or raw units
+//!   (the thesis's Keras readout: Glorot-uniform weights, Adam with ε̂), Adam, ridge, LMS,
 //!   sign-Hebbian, RLS.
 //! - [`ilc`]: the plain iterative-learning-control baseline's low-pass filter.
 //! - [`cerebellum`]: Algorithm 2 — [`cerebellum::CerebellarLoop`] with its

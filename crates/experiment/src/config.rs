@@ -19,10 +19,13 @@ pub const PRESETS: [&str; 6] =
 /// Adam rates of the `thesis-sensitivity` preset (the thesis's Keras regime otherwise).
 pub const SENSITIVITY_RATES: [f64; 7] = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1];
 
-/// The rates at which `thesis-sensitivity` runs ESN([y_d; θ]): its features are recomputed
-/// after every training step (~8 s each on a 2-core machine), so at all seven rates it alone
-/// would take longer than the rest of the preset together.
-pub const SENSITIVITY_RATES_ESN_THETA: [f64; 3] = [1e-4, 1e-3, 1e-2];
+/// The rates at which `thesis-sensitivity` runs ESN([y_d; θ]). Its features are recomputed
+/// after every training step (8–15 s each on a 2-core machine), so at all seven rates it alone
+/// would take about an hour: at Keras's 1e-3 it improves for ~26 steps per run (~14 min for 3
+/// runs; the `thesis` preset has it). It runs at the three highest rates, where the thesis's
+/// own explanation of its collapse — weights that change too fast between movements — would
+/// show, and where it stops within ~10 steps.
+pub const SENSITIVITY_RATES_ESN_THETA: [f64; 3] = [1e-2, 3e-2, 1e-1];
 
 /// The step cap of `thesis-sensitivity` (slow rates need more steps than the thesis's 30).
 pub const SENSITIVITY_MAX_STEPS: usize = 60;

@@ -1,11 +1,16 @@
 //! # purkinje-experiment — configs, the conditions × runs runner, results directories
 //!
 //! - [`config`]: [`config::ExperimentConfig`] (TOML, unknown keys rejected, validation that
-//!   names the key) and the presets `thesis`, `full` and `run` (the main job's default).
+//!   names the key) and the presets: `thesis` (the thesis's grid in its Keras readout regime),
+//!   `thesis-sensitivity` (that grid at seven Adam rates), `thesis-bounds` (the thesis's
+//!   conditions with e_θ against the clamped angles and bounded corrections), `full`,
+//!   `variants` and `run` (the main job's default).
 //! - [`runner`]: [`runner::run_experiment`] — shared stages once (babbling → MLP → target →
 //!   noise floor → MLP-only repeats), then every condition × run in parallel, each resumable
 //!   from its last completed training step.
-//! - [`summary`]: per-condition aggregates, `summary.json`, the report.
+//! - [`summary`]: per-condition aggregates, `summary.json` (with `"sensitivity"`, the thesis's
+//!   findings per Adam rate, when the thesis's conditions ran at several rates).
+//! - [`report`]: `report.md` / `report.html` with the thesis's numbers beside this run's.
 //!
 //! Results directory (DESIGN.md §6):
 //!
