@@ -305,6 +305,18 @@ fn loopback_sigterm_mid_babble_sends_the_safe_pressures() {
     assert!(!out.exists(), "no partial dataset");
 }
 
+/// `affetto record`: the lab's data collection.
+#[test]
+fn loopback_sigterm_mid_record_sends_the_safe_pressures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("logs");
+    signal_mid_drive(
+        Signal::SIGTERM,
+        &["affetto", "record", "--files", "1", "--seconds", "30", "--out", out.to_str().unwrap()],
+    );
+    assert!(!out.join("motion_data_000.csv").exists(), "no partial recording");
+}
+
 /// `run --robot affetto`: the robot is stopped and the message says how to continue.
 #[test]
 fn loopback_sigterm_mid_run_on_affetto_stops_the_robot_and_names_resume() {
