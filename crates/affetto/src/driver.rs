@@ -847,7 +847,9 @@ mod tests {
         lock(&robot.receiver.shared).inject_panic = true;
         let err = step_until_error(&mut robot);
         assert!(matches!(err, RobotError::Panicked { thread: "sensory", .. }), "{err}");
-        assert!(start.elapsed() < Duration::from_secs(1), "{:?}", start.elapsed());
+        // well before the 5 s watchdog; not tighter: with RUST_BACKTRACE set, printing the
+        // panic's backtrace on a loaded 2-core machine alone took 1.8 s
+        assert!(start.elapsed() < Duration::from_secs(4), "{:?}", start.elapsed());
         assert!(virtual_robot_is_safe(&virt), "{:?}", virt.stats().valves_kpa);
     }
 
