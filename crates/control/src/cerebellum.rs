@@ -13,8 +13,8 @@
 //! Options beside the thesis's literal loop: e_θ against θ_d clamped to the 5–95 % command
 //! range ([`AngleReference::Clamped`]), so the angle path does not chase angles no command can
 //! reach; and bounds on the applied corrections ([`LoopConfig::bound_input_correction`]: ŷ_d
-//! stays inside the babbled workspace box; [`LoopConfig::bound_angle_correction`]: θ_d − c_θ
-//! stays inside 5–95 %). A bounded correction is what is applied, logged and accumulated
+//! stays inside the babbled workspace box, or no further out than y_d where the target leaves
+//! it; [`LoopConfig::bound_angle_correction`]: θ_d − c_θ stays inside 5–95 %). A bounded correction is what is applied, logged and accumulated
 //! (`c_prev`), so the fit target cannot run away from what the arm can be asked to do; the
 //! step log counts the ticks where each bound bound.
 //!
@@ -141,11 +141,12 @@ pub struct LoopConfig {
     pub init: Init,
     /// What e_θ is measured against (default mlp: θ_d as the MLP gives it).
     pub angle_reference: AngleReference,
-    /// Keep ŷ_d = y_d − c_y inside the babbled workspace box (per axis), applying and
-    /// accumulating the bounded c_y (default false; needs [`CerebellarLoop::set_workspace`]).
+    /// Keep ŷ_d = y_d − c_y inside the babbled workspace box (per axis; where y_d itself lies
+    /// outside, no further out than y_d), applying and accumulating the bounded c_y (default
+    /// false; needs [`CerebellarLoop::set_workspace`]).
     pub bound_input_correction: bool,
     /// Keep θ_d − c_θ inside the 5–95 % command range, applying and accumulating the bounded
-    /// c_θ (default false).
+    /// c_θ (default false). Each bound acts only where its path is trained.
     pub bound_angle_correction: bool,
     /// Ridge λ relative to the scale of G (default 1e-4): used as it is in normalised units
     /// (where trace(G) ≈ 1), multiplied by trace(G) in raw units. Also used for the ridge
@@ -793,11 +794,14 @@ impl CerebellarLoop {
         let mut y_hat = Pixel::new(yd.x - c[0], yd.y - c[1]);
         let mut bound_px = false;
         if self.config.bound_input_correction
+            && self.config.paths != Paths::Angle
             && let Some(b) = &self.workspace
         {
+            // the box, widened to y_d where the target itself leaves it: the correction may
+            // not move the MLP's input out of its training domain, or further out
             let inside = Pixel::new(
-                y_hat.x.clamp(b.min_x_px, b.max_x_px),
-                y_hat.y.clamp(b.min_y_px, b.max_y_px),
+                y_hat.x.clamp(b.min_x_px.min(yd.x), b.max_x_px.max(yd.x)),
+                y_hat.y.clamp(b.min_y_px.min(yd.y), b.max_y_px.max(yd.y)),
             );
             if inside != y_hat {
                 bound_px = true;
@@ -809,11 +813,12 @@ impl CerebellarLoop {
         let theta_d = ik(y_hat);
         let mut cmd = theta_d;
         let (mut clamped, mut bound_pct) = (false, false);
+        let bound_angle = self.config.bound_angle_correction && self.config.paths != Paths::Input;
         for j in 0..N_JOINTS {
             let v = theta_d[j] - c[2 + j];
             if !(CMD_MIN_PCT..=CMD_MAX_PCT).contains(&v) {
                 clamped = true;
-                if self.config.bound_angle_correction {
+                if bound_angle {
                     bound_pct = true;
                     c[2 + j] = theta_d[j] - v.clamp(CMD_MIN_PCT, CMD_MAX_PCT);
                 }
@@ -871,7 +876,10 @@ impl CerebellarLoop {
         if self.needs_features() && self.features.is_none() {
             return Err(LoopError::NoFeatures);
         }
-        if self.config.bound_input_correction && self.workspace.is_none() {
+        if self.config.bound_input_correction
+            && self.config.paths != Paths::Angle
+            && self.workspace.is_none()
+        {
             return Err(LoopError::NoWorkspace);
         }
         let k = self.state.step;

@@ -448,7 +448,28 @@ fn input_bound_keeps_the_corrected_pixel_inside_the_workspace_box() {
     assert!(bound_ticks > 0, "the 30 px correction needs more room than 10 px");
     // unbounded, the same loop corrects beyond the box
     let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
-    let free = run(LoopConfig { bound_input_correction: false, ..cfg }, &mut robot);
+    let free = run(LoopConfig { bound_input_correction: false, ..cfg.clone() }, &mut robot);
     let most = free.state().log.iter().map(|s| s.max_correction_px).fold(0.0, f64::max);
     assert!(most > 25.0, "{most}");
+    // a box the target leaves: y_d itself is never moved (step 0 is the MLP alone), and the
+    // correction never takes ŷ_d further out than y_d
+    let mut small = b;
+    small.min_x_px += 60.0;
+    let mut l = CerebellarLoop::new(cfg, tgt.clone()).unwrap();
+    l.set_features(&features()).unwrap();
+    l.set_workspace(small);
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let first = l.step(&mut robot, ik).unwrap();
+    assert_eq!(first.log.bound_px_ticks, 0);
+    assert!((first.log.mse_px2 - 650.0).abs() < 1.0, "{:?}", first.log);
+    let mut bound_ticks = 0;
+    while !l.is_done() {
+        let out = l.step(&mut robot, ik).unwrap();
+        for (t, c) in out.corrections.iter().enumerate() {
+            let (yd, x_hat) = (tgt.pos_px[t], tgt.pos_px[t].x - c[0]);
+            assert!(x_hat >= small.min_x_px.min(yd.x) - 1e-9, "{x_hat} vs {yd:?}");
+        }
+        bound_ticks += out.log.bound_px_ticks;
+    }
+    assert!(bound_ticks > 0);
 }

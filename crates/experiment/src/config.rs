@@ -424,40 +424,51 @@ pub fn preset_thesis_sensitivity() -> ExperimentConfig {
     ExperimentConfig { conditions, ..base("thesis-sensitivity") }
 }
 
+/// Adam rates of the `thesis-bounds` preset: Keras's default (the thesis's regime) and the
+/// fastest rate of the sensitivity preset, where corrections grow fastest.
+pub const BOUNDS_RATES: [f64; 2] = [1e-3, 1e-1];
+
 /// The thesis's reBASICS conditions and ESN(y_d) in the thesis's regime, each as the thesis ran
-/// it, with e_θ against the clamped θ_d, with both corrections bounded, and with both options:
-/// what the two deviations the thesis's loop has (e_θ against angles no command reaches,
-/// unbounded corrections) cost. 3 runs each. ESN([y_d; θ]) is left out (its features are
-/// recomputed every step; `thesis` has it).
+/// it, with e_θ against the clamped θ_d, with both corrections bounded, and with both options,
+/// at the two [`BOUNDS_RATES`]: what the two deviations of the thesis's loop (e_θ against
+/// angles no command reaches, unbounded corrections) cost. 3 runs each; conditions are named
+/// `<thesis condition>[-clamped][-bounded]-lr<rate>`. ESN([y_d; θ]) is left out (its features
+/// are recomputed every step; `thesis` has it).
 pub fn preset_thesis_bounds() -> ExperimentConfig {
     let mut conditions = Vec::new();
-    for &(name, r, p) in THESIS_CONDITIONS.iter().filter(|c| c.1 != ReservoirChoice::EsnTheta) {
-        for (suffix, clamped, bounded) in [
-            ("", false, false),
-            ("-clamped", true, false),
-            ("-bounded", false, true),
-            ("-clamped-bounded", true, true),
-        ] {
-            let mut c = ConditionConfig::thesis(&format!("{name}{suffix}"), r, p);
-            if clamped {
-                c.loop_config.angle_reference = AngleReference::Clamped;
+    for rate in BOUNDS_RATES {
+        for &(name, r, p) in THESIS_CONDITIONS.iter().filter(|c| c.1 != ReservoirChoice::EsnTheta) {
+            for (suffix, clamped, bounded) in [
+                ("", false, false),
+                ("-clamped", true, false),
+                ("-bounded", false, true),
+                ("-clamped-bounded", true, true),
+            ] {
+                let label = format!("{name}{suffix}-lr{}", rate_label(rate));
+                let mut c = ConditionConfig::thesis(&label, r, p);
+                c.loop_config.adam.learning_rate = rate;
+                if clamped {
+                    c.loop_config.angle_reference = AngleReference::Clamped;
+                }
+                c.loop_config.bound_input_correction = bounded;
+                c.loop_config.bound_angle_correction = bounded;
+                conditions.push(c);
             }
-            c.loop_config.bound_input_correction = bounded;
-            c.loop_config.bound_angle_correction = bounded;
-            conditions.push(c);
         }
     }
     ExperimentConfig { mlp_only_repeats: 0, conditions, ..base("thesis-bounds") }
 }
 
-/// Every reservoir × every path (§5.1's missing comparisons) in the thesis's regime, plus the
-/// ILC baseline and purkinje's recommended condition (in purkinje's regime).
+/// Every reservoir × every path (§5.1's missing comparisons), plus the ILC baseline and
+/// purkinje's recommended condition, all in purkinje's normalised readout regime (Adam 0.1: a
+/// near-full-gain fit per step, so the ESN([y_d; θ]) conditions stop within a few steps; in the
+/// thesis's regime they improve for ~26 steps each, ~45 min for the three on 2 cores).
 pub fn preset_full(runs: usize) -> ExperimentConfig {
     use ReservoirChoice::*;
     let mut conditions = Vec::new();
     for (r, label) in [(Rebasics, "rebasics"), (Esn, "esn"), (EsnTheta, "esn-theta")] {
         for (p, pl) in [(Paths::Input, "input"), (Paths::Angle, "angle"), (Paths::Both, "both")] {
-            conditions.push(ConditionConfig::thesis(&format!("{label}-{pl}"), r, p));
+            conditions.push(ConditionConfig::new(&format!("{label}-{pl}"), r, p));
         }
     }
     let mut ilc = ConditionConfig::new("ilc-input", None, Paths::Input);

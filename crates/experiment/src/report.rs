@@ -494,6 +494,19 @@ pub fn add_sensitivity_figures(r: &mut Report, s: &Summary, dir: &Path) {
             .filter(|rs| !rs.rates.is_empty())
             .collect::<Vec<_>>()
     };
+    // step 0 at each rate, mean over the conditions run there (the same draw: one value)
+    let mut step0 = figures::RateSeries {
+        name: "MLP alone (step 0)".into(),
+        dashed: true,
+        ..Default::default()
+    };
+    for row in &s.sensitivity {
+        let v: Vec<f64> = row.conditions.values().map(|p| p.mlp_only_mse_px2).collect();
+        step0.rates.push(row.learning_rate);
+        step0.values.push(v.iter().sum::<f64>() / v.len().max(1) as f64);
+    }
+    let mut mse_series = series(&|p| (p.best_mse_px2, p.best_mse_std_px2));
+    mse_series.push(step0);
     let figs = [
         (
             "best MSE vs rate",
@@ -502,7 +515,7 @@ pub fn add_sensitivity_figures(r: &mut Report, s: &Summary, dir: &Path) {
                 "sensitivity-best-mse",
                 "Best MSE per Adam rate (mean ± std over runs)",
                 "best MSE (px²)",
-                &series(&|p| (p.best_mse_px2, p.best_mse_std_px2)),
+                &mse_series,
             ),
         ),
         (

@@ -148,6 +148,8 @@ pub struct SensitivityPoint {
     pub best_mse_std_px2: f64,
     /// Mean best step over runs.
     pub best_step: f64,
+    /// Mean MSE of step 0 (the MLP with the initial readout) over runs, px².
+    pub mlp_only_mse_px2: f64,
     /// Runs.
     pub runs: usize,
 }
@@ -268,6 +270,7 @@ fn sensitivity(out: &ExperimentOutput, conditions: &[ConditionSummary]) -> Vec<S
                         best_mse_px2: cs.best_mse_px2,
                         best_mse_std_px2: cs.best_mse_std_px2,
                         best_step: cs.best_step,
+                        mlp_only_mse_px2: cs.mlp_only_mse_px2,
                         runs: cs.runs,
                     },
                 );

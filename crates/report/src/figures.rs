@@ -97,6 +97,8 @@ pub struct RateSeries {
     pub values: Vec<f64>,
     /// Its ±band (e.g. std over runs); empty or NaN: none.
     pub std: Vec<f64>,
+    /// Dashed line (e.g. a baseline such as the MLP alone).
+    pub dashed: bool,
 }
 
 /// A quantity per condition against the Adam rate on a log axis (x = log₁₀ rate): the
@@ -119,7 +121,7 @@ pub fn versus_rate(
                 x: s.rates.iter().map(|r| r.log10()).collect(),
                 mean: s.values.clone(),
                 std: s.std.clone(),
-                dashed: false,
+                dashed: s.dashed,
             })
             .collect(),
         y_from_zero: true,

@@ -22,10 +22,10 @@ pub struct Args {
     /// A preset (`thesis`: the thesis's grid in its Keras readout regime;
     /// `thesis-sensitivity`: that grid at 7 Adam rates, step cap 60 — which findings depend on
     /// the rate; `thesis-bounds`: the thesis's conditions with e_θ against the clamped angles
-    /// and bounded corrections; `full`: every reservoir × every path; `variants`: purkinje's
-    /// switches — lead, κ, smoothness, schedules, learners, ILC — against the thesis's
-    /// condition in purkinje's regime; `run`: the main job's two conditions) or a TOML file
-    /// (`purkinje config --default` prints one).
+    /// and bounded corrections; `full`: every reservoir × every path, in purkinje's regime;
+    /// `variants`: purkinje's switches — lead, κ, smoothness, schedules, learners, ILC —
+    /// against the thesis's condition in purkinje's regime; `run`: the main job's two
+    /// conditions) or a TOML file (`purkinje config --default` prints one).
     pub experiment: String,
     /// Runs (seeded repetitions) per condition (default: the config's; the presets use 3).
     #[arg(long)]
