@@ -63,9 +63,7 @@ pub fn movement_mse_px2(actual: &[Pixel], desired: &[Pixel]) -> f64 {
     if actual.is_empty() || actual.len() != desired.len() {
         return f64::NAN;
     }
-    let sum: f64 =
-        actual.iter().zip(desired).map(|(a, d)| (a.x - d.x).powi(2) + (a.y - d.y).powi(2)).sum();
-    sum / (2 * actual.len()) as f64
+    purkinje_core::metrics::mse_px2(actual, desired)
 }
 
 /// Root mean squared error in px from an MSE in px² (√MSE; the thesis: √1901 ≈ 43.6 px).
@@ -85,8 +83,7 @@ pub fn mean_distance_px(actual: &[Pixel], desired: &[Pixel]) -> f64 {
     if actual.is_empty() || actual.len() != desired.len() {
         return f64::NAN;
     }
-    let sum: f64 = actual.iter().zip(desired).map(|(a, d)| a.distance(d)).sum();
-    sum / actual.len() as f64
+    purkinje_core::metrics::mean_distance_px(actual, desired)
 }
 
 /// All the error measures of one movement against its target.

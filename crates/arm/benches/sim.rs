@@ -7,7 +7,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use purkinje_arm::SimArm;
-use purkinje_arm::target::sine_commands;
+use purkinje_control::target::sine_commands;
 use purkinje_core::Robot;
 
 fn bench_sim(c: &mut Criterion) {

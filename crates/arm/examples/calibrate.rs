@@ -4,8 +4,8 @@
 
 use purkinje_arm::SimArm;
 use purkinje_arm::step::{StepConfig, step_response};
-use purkinje_arm::target::{TargetConfig, record_target, replay_mse};
-use purkinje_arm::workspace::{Extent, redundant_pairs, sample_workspace};
+use purkinje_control::target::{TargetConfig, record_target, replay_mse};
+use purkinje_control::workspace::{Extent, redundant_pairs, sample_workspace};
 use purkinje_core::{HoldTiming, Joints, Robot};
 
 fn env(name: &str, default: f64) -> f64 {

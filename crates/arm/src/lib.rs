@@ -18,9 +18,10 @@
 //! - [`params`]: every parameter, with units and defaults ([`SimArmParams`]).
 //! - [`sim`]: the plant and the [`Robot`](purkinje_core::Robot) implementation.
 //! - [`sensor`]: the 100 Hz sensory stream and the host's moving-average filter.
-//! - [`target`]: the thesis's joint sines, target recording and replay MSE (any robot).
 //! - [`step`]: step responses (`purkinje sim step`).
-//! - [`workspace`]: Algorithm 1's timing over uniform commands, bounding box, redundancy.
+//!
+//! The thesis's procedures that work on any robot (the target movement from the joint sines,
+//! the workspace survey) live in `purkinje-control`.
 
 pub mod file;
 pub mod kinematics;
@@ -29,8 +30,6 @@ pub mod pid;
 pub mod sensor;
 pub mod sim;
 pub mod step;
-pub mod target;
-pub mod workspace;
 
 pub use file::{ArmFile, ArmFileError, Provenance};
 pub use kinematics::BallView;

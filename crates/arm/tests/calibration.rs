@@ -12,8 +12,8 @@
 
 use purkinje_arm::SimArm;
 use purkinje_arm::step::{StepConfig, step_response};
-use purkinje_arm::target::{TargetConfig, record_target, replay_mse, sine_commands};
-use purkinje_arm::workspace::{Extent, redundant_pairs, sample_workspace};
+use purkinje_control::target::{TargetConfig, record_target, replay_mse, sine_commands};
+use purkinje_control::workspace::{Extent, redundant_pairs, sample_workspace};
 use purkinje_core::{HoldTiming, Joints, Robot};
 use rand::RngExt as _;
 

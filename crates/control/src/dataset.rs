@@ -16,7 +16,7 @@ use purkinje_core::units::TICK_S;
 use purkinje_core::{Joints, Matrix, N_JOINTS, Pixel};
 use purkinje_ik::{IkContext, Mapping};
 
-use crate::babble::BabbleConfig;
+use crate::babble::config::BabbleConfig;
 
 /// Columns of `dataset.csv` and `dataset.npy`, in order.
 pub const COLUMNS: [&str; 14] = [

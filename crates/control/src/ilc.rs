@@ -1,6 +1,9 @@
 //! The plain iterative-learning-control baseline: no reservoir, a per-tick correction table
 //! `c_{k+1}(t) = Q[c_k(t) + κ e_k(t+δ)]`, with Q a zero-phase low-pass filter
 //! ([`zero_phase_lowpass`]: a centred, normalised Gaussian kernel, so it shifts nothing).
+//! The table is 6 × T, row-major, one row per output (c_x, c_y, c_J1..c_J4), in px / %.
+
+use crate::readout::N_OUT;
 
 /// Zero-phase low-pass of `x`: convolution with a centred Gaussian of standard deviation
 /// `sigma_ticks` (truncated at 3σ and renormalised at the ends). `sigma_ticks <= 0` returns
@@ -27,6 +30,35 @@ pub fn zero_phase_lowpass(x: &[f64], sigma_ticks: f64) -> Vec<f64> {
             s / wsum
         })
         .collect()
+}
+
+/// The correction at tick `t` from a 6 × T table stored row-major (row k = output k).
+pub fn table_at(table: &[f64], ticks: usize, t: usize) -> [f64; N_OUT] {
+    let mut c = [0.0; N_OUT];
+    for (k, ck) in c.iter_mut().enumerate() {
+        *ck = table[k * ticks + t];
+    }
+    c
+}
+
+/// One ILC update: each given row k of the table becomes `Q[z_k]`, z_k its fit target
+/// (`c_k + κ e_k(t+δ)`). Returns the fit loss before the update, the mean over the rows of
+/// `mean_t (z_k(t) − table_k(t))²`.
+pub fn table_update(
+    table: &mut [f64],
+    ticks: usize,
+    rows: impl ExactSizeIterator<Item = (usize, Vec<f64>)>,
+    sigma_ticks: f64,
+) -> f64 {
+    let n_rows = rows.len();
+    let mut before = 0.0;
+    for (k, z) in rows {
+        let row = &mut table[k * ticks..(k + 1) * ticks];
+        before +=
+            z.iter().zip(row.iter()).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / ticks as f64;
+        row.copy_from_slice(&zero_phase_lowpass(&z, sigma_ticks));
+    }
+    before / n_rows.max(1) as f64
 }
 
 /// `e(t + lead)`, holding the last value past the end.

@@ -35,23 +35,41 @@ pub struct MovementRecord {
     pub lost_ticks: usize,
 }
 
-/// Plays a movement whose command at tick t is `command(t, last_observation)`, computed just
-/// before the tick (online learners change it as they go), and calls `observed(t, &obs, y_a)`
-/// after each tick with the pixel actually used (lost detections replaced).
+/// What drives one movement: the command of each tick, computed just before the tick (an
+/// online learner changes it as it goes), and what each tick observed.
+pub trait Policy {
+    /// The command for tick `t` (clamped to 5–95 % before it is sent). Tick 0's command is
+    /// asked for once and also held during the settle.
+    fn command(&mut self, t: usize) -> Joints;
+
+    /// After tick `t`: the observation and the pixel actually used (a lost detection
+    /// replaced by the last seen one).
+    fn observed(&mut self, _t: usize, _obs: &Observation, _y_a: Pixel) {}
+}
+
+/// A fixed list of commands.
+#[derive(Debug, Clone, Copy)]
+pub struct Commands<'a>(pub &'a [Joints]);
+
+impl Policy for Commands<'_> {
+    fn command(&mut self, t: usize) -> Joints {
+        self.0[t]
+    }
+}
+
+/// Plays a movement of `ticks` ticks driven by `policy`.
 ///
 /// The first command is computed once, held for `timing.settle_ticks`, then sent again as
 /// tick 0. After the last tick the last command is held for `timing.rest_ticks`.
-pub fn play_with<R, C, O>(
+pub fn play_policy<R, P>(
     robot: &mut R,
     ticks: usize,
     timing: &MovementTiming,
-    mut command: C,
-    mut observed: O,
+    policy: &mut P,
 ) -> Result<MovementRecord, RobotError>
 where
     R: Robot + ?Sized,
-    C: FnMut(usize) -> Joints,
-    O: FnMut(usize, &Observation, Pixel),
+    P: Policy + ?Sized,
 {
     let mut rec = MovementRecord {
         commands: Vec::with_capacity(ticks),
@@ -62,7 +80,7 @@ where
     if ticks == 0 {
         return Ok(rec);
     }
-    let first = command(0).clamped_command();
+    let first = policy.command(0).clamped_command();
     let mut last_seen: Option<Pixel> = None;
     for _ in 0..timing.settle_ticks {
         let obs = robot.step(first)?;
@@ -71,7 +89,7 @@ where
         }
     }
     for t in 0..ticks {
-        let cmd = if t == 0 { first } else { command(t).clamped_command() };
+        let cmd = if t == 0 { first } else { policy.command(t).clamped_command() };
         let obs = robot.step(cmd)?;
         let px = match obs.pixel {
             Some(p) => {
@@ -87,7 +105,7 @@ where
         rec.commands.push(cmd);
         rec.joints_pct.push(obs.joints_pct);
         rec.pos_px.push(px);
-        observed(t, &obs, px);
+        policy.observed(t, &obs, px);
     }
     if timing.rest_ticks > 0 {
         robot.rest(timing.rest_ticks)?;
@@ -95,13 +113,13 @@ where
     Ok(rec)
 }
 
-/// Plays a fixed list of commands (see [`play_with`]).
+/// Plays a fixed list of commands (see [`play_policy`]).
 pub fn play<R: Robot + ?Sized>(
     robot: &mut R,
     commands: &[Joints],
     timing: &MovementTiming,
 ) -> Result<MovementRecord, RobotError> {
-    play_with(robot, commands.len(), timing, |t| commands[t], |_, _, _| {})
+    play_policy(robot, commands.len(), timing, &mut Commands(commands))
 }
 
 /// The lag (in ticks, 0..=max_lag) that best aligns y_a with y_d: the δ minimising the mean of

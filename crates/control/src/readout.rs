@@ -46,7 +46,7 @@ pub enum Units {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Init {
-    /// W_out = 0: step 0 is the MLP alone (DESIGN default).
+    /// W_out = 0: step 0 is the MLP alone (the default).
     #[default]
     Zeros,
     /// A Keras `Dense` layer's default: weights U(−l, l) with l = √(6 / (fan_in + fan_out)),
@@ -435,13 +435,13 @@ pub fn row_dot(w: &[f64], m: usize, k: usize, r: &[f64]) -> f64 {
     w[k * m..(k + 1) * m].iter().zip(r).map(|(a, b)| a * b).sum()
 }
 
-/// LMS (Tan et al. 2022, eq. 2.7, DESIGN.md signs): `w_k += η e_k r̃` (e_k normalised).
+/// LMS (Tan et al. 2022, eq. 2.7, with e = y_a − y_d): `w_k += η e_k r̃` (e_k normalised).
 pub fn lms_update(w: &mut [f64], m: usize, k: usize, r: &[f64], e_norm: f64, rate: f64) {
     let s = rate * e_norm;
     w[k * m..(k + 1) * m].iter_mut().zip(r).for_each(|(wi, ri)| *wi += s * ri);
 }
 
-/// Sign-Hebbian with cubic decay (Kalidindi et al. 2019, eq. 2.6, DESIGN.md signs):
+/// Sign-Hebbian with cubic decay (Kalidindi et al. 2019, eq. 2.6, with e = y_a − y_d):
 /// `w_k += η r̃ sign(e_k) − λ w_k³`.
 pub fn hebbian_update(
     w: &mut [f64],

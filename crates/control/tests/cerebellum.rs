@@ -4,9 +4,10 @@
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use purkinje_control::cerebellum::{
-    CerebellarLoop, Learner, LoopConfig, LoopState, Paths, Schedule, StopReason,
+    CerebellarLoop, Lead, Learner, LoopConfig, LoopState, Paths, Schedule, StopReason,
 };
 use purkinje_control::movement::MovementTiming;
+use purkinje_control::readout::AdamParams;
 use purkinje_control::target::Target;
 use purkinje_core::{Joints, Matrix, Observation, Pixel, Robot, RobotError};
 
@@ -125,7 +126,7 @@ fn run(config: LoopConfig, robot: &mut Toy) -> CerebellarLoop {
     if l.needs_features() {
         l.set_features(&features()).unwrap();
     }
-    l.run(robot, ik, |_, _| Ok(())).unwrap();
+    l.run(robot, ik, &mut ()).unwrap();
     l
 }
 
@@ -181,7 +182,13 @@ fn ridge_and_adam_agree_after_enough_epochs() {
     let mut r1 = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
     let mut r2 = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
     let cfg = LoopConfig { paths: Paths::Input, max_steps: 1, ..fast() };
-    let a = run(LoopConfig { epochs: 3000, ..cfg.clone() }, &mut r1);
+    let a = run(
+        LoopConfig {
+            learner: Learner::Adam { epochs: 3000, adam: AdamParams::default() },
+            ..cfg.clone()
+        },
+        &mut r1,
+    );
     let r = run(LoopConfig { learner: Learner::Ridge, ..cfg }, &mut r2);
     let la = &a.state().log[0];
     // Adam's loss reaches the ridge loss
@@ -200,7 +207,7 @@ fn fifty_epochs_get_close_to_least_squares() {
 
 #[test]
 fn each_online_learner_reduces_the_error() {
-    for learner in [Learner::Lms, Learner::Hebbian, Learner::Rls] {
+    for learner in [Learner::lms(), Learner::hebbian(), Learner::rls()] {
         let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
         let l =
             run(LoopConfig { paths: Paths::Input, learner, max_steps: 6, ..fast() }, &mut robot);
@@ -215,18 +222,18 @@ fn ilc_with_the_right_lead_converges_on_a_delayed_plant() {
     let delay = 6;
     let cfg = LoopConfig {
         paths: Paths::Input,
-        learner: Learner::Ilc,
+        learner: Learner::ilc(),
         kappa: 0.5,
         max_steps: 15,
         patience: 15,
         ..fast()
     };
     let mut robot = Toy::new(delay, Joints::splat(0.0), Pixel::new(10.0, 5.0));
-    let with_lead = run(LoopConfig { lead_ticks: delay, ..cfg.clone() }, &mut robot);
+    let with_lead = run(LoopConfig { lead: Lead::Fixed(delay), ..cfg.clone() }, &mut robot);
     let m = mses(&with_lead);
     assert!(m.last().unwrap() < &(0.05 * m[0]), "with lead: {m:?}");
     let mut robot = Toy::new(delay, Joints::splat(0.0), Pixel::new(10.0, 5.0));
-    let auto = run(LoopConfig { auto_lead: true, ..cfg }, &mut robot);
+    let auto = run(LoopConfig { lead: Lead::auto(), ..cfg }, &mut robot);
     assert_eq!(auto.state().lead_ticks, delay);
     assert!(auto.state().best.as_ref().unwrap().mse_px2 < 0.05 * m[0]);
 }
@@ -236,7 +243,7 @@ fn lead_helps_the_reservoir_loop_on_a_delayed_plant() {
     let delay = 6;
     let cfg = LoopConfig { paths: Paths::Input, kappa: 0.5, max_steps: 10, patience: 10, ..fast() };
     let mut robot = Toy::new(delay, Joints::splat(0.0), Pixel::new(10.0, 5.0));
-    let led = run(LoopConfig { auto_lead: true, ..cfg }, &mut robot);
+    let led = run(LoopConfig { lead: Lead::auto(), ..cfg }, &mut robot);
     let m = mses(&led);
     assert_eq!(led.state().lead_ticks, delay);
     assert!(led.state().best.as_ref().unwrap().mse_px2 < 0.2 * m[0], "{m:?}");
@@ -265,10 +272,16 @@ fn schedules_train_one_path_at_a_time() {
     );
     let u: Vec<Updated> = l.state().log.iter().map(|s| s.updated).collect();
     assert_eq!(u[0], Updated::Angle);
-    let first_input = u.iter().position(|x| *x == Updated::Input);
-    if let Some(i) = first_input {
-        assert!(u[i..].iter().all(|x| *x == Updated::Input || *x == Updated::None), "{u:?}");
-    }
+    // the switch happens (one step without a new best in the angle phase), once, for good
+    let i = u.iter().position(|x| *x == Updated::Input).expect("the schedule switched: {u:?}");
+    assert!(u[..i].iter().all(|x| *x == Updated::Angle), "{u:?}");
+    assert!(u[i..].iter().all(|x| *x == Updated::Input || *x == Updated::None), "{u:?}");
+    assert!(u[i..].iter().filter(|x| **x == Updated::Input).count() >= 2, "{u:?}");
+    assert_eq!(l.state().phase, purkinje_control::cerebellum::Phase::Input);
+    // the switch comes at the first step without a new best: its own update is the input path's
+    let log = &l.state().log;
+    let no_best = log.iter().position(|s| !s.is_best).expect("a step without a new best");
+    assert_eq!(i, no_best, "{u:?} {:?}", log.iter().map(|s| s.is_best).collect::<Vec<_>>());
 }
 
 #[test]
@@ -296,7 +309,7 @@ fn resumed_loop_gives_identical_results() {
     }
     let mut resumed = CerebellarLoop::from_state(cfg, target(), state).unwrap();
     resumed.set_features(&features()).unwrap();
-    resumed.run(&mut robot, ik, |_, _| Ok(())).unwrap();
+    resumed.run(&mut robot, ik, &mut ()).unwrap();
     assert_eq!(
         serde_json::to_string(full.state()).unwrap(),
         serde_json::to_string(resumed.state()).unwrap()
@@ -308,15 +321,21 @@ fn bad_settings_name_the_key() {
     let err = CerebellarLoop::new(LoopConfig { kappa: -1.0, ..LoopConfig::default() }, target())
         .unwrap_err();
     assert!(err.to_string().contains("loop.kappa"), "{err}");
-    let err = CerebellarLoop::new(LoopConfig { epochs: 0, ..LoopConfig::default() }, target())
-        .unwrap_err();
-    assert!(err.to_string().contains("loop.epochs"), "{err}");
+    let err = CerebellarLoop::new(
+        LoopConfig {
+            learner: Learner::Adam { epochs: 0, adam: AdamParams::default() },
+            ..LoopConfig::default()
+        },
+        target(),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("loop.learner.epochs"), "{err}");
     let mut l = CerebellarLoop::new(LoopConfig::default(), target()).unwrap();
     assert!(
         l.set_features(&Matrix::zeros(3, 4)).unwrap_err().to_string().contains("expected 240 rows")
     );
     let ilc_glorot = LoopConfig {
-        learner: Learner::Ilc,
+        learner: Learner::ilc(),
         init: purkinje_control::readout::Init::GlorotUniform,
         ..LoopConfig::default()
     };
@@ -324,16 +343,13 @@ fn bad_settings_name_the_key() {
     assert!(err.to_string().contains("loop.init"), "{err}");
     let err = CerebellarLoop::new(
         LoopConfig {
-            adam: purkinje_control::readout::AdamParams {
-                epsilon: 0.0,
-                ..purkinje_control::readout::AdamParams::keras()
-            },
+            learner: Learner::adam(AdamParams { epsilon: 0.0, ..AdamParams::keras() }),
             ..LoopConfig::keras()
         },
         target(),
     )
     .unwrap_err();
-    assert!(err.to_string().contains("loop.adam.epsilon"), "{err}");
+    assert!(err.to_string().contains("loop.learner.adam.epsilon"), "{err}");
 }
 
 #[test]
@@ -354,7 +370,7 @@ fn keras_regime_starts_from_small_glorot_weights_and_learns() {
     assert!(w0[..2 * m].iter().any(|w| *w != 0.0), "the input path's weights are drawn");
     assert!(w0[2 * m..].iter().all(|w| *w == 0.0), "an untrained path applies nothing");
     assert!((0..2).all(|k| w0[k * m + m - 1] == 0.0), "zero bias");
-    l.run(&mut robot, ik, |_, _| Ok(())).unwrap();
+    l.run(&mut robot, ik, &mut ()).unwrap();
     let log = &l.state().log;
     assert!(log[0].max_correction_px > 0.0 && log[0].max_correction_px < 5.0, "{:?}", log[0]);
     // raw units at Keras's rate: a weight moves at most ~1e-3 per epoch, so the offset is
@@ -386,7 +402,7 @@ fn angle_run(cfg: LoopConfig) -> CerebellarLoop {
     let cfg = LoopConfig { paths: Paths::Angle, max_steps: 6, patience: 10, ..cfg };
     let mut l = CerebellarLoop::new(cfg, target()).unwrap();
     l.set_features(&features()).unwrap();
-    l.run(&mut robot, ik_unreachable, |_, _| Ok(())).unwrap();
+    l.run(&mut robot, ik_unreachable, &mut ()).unwrap();
     l
 }
 
@@ -417,7 +433,7 @@ fn clamped_reference_and_angle_bound_stop_the_windup_on_unreachable_angles() {
 
 #[test]
 fn input_bound_keeps_the_corrected_pixel_inside_the_workspace_box() {
-    use purkinje_arm::workspace::Extent;
+    use purkinje_control::workspace::Extent;
     // a 30 px offset to correct, but the box ends 10 px beyond the target on every side
     let tgt = target();
     let mut b = Extent::of(tgt.pos_px.iter().copied()).unwrap();

@@ -11,9 +11,11 @@
 //!   implement: one call per 30 Hz tick, time as an input, commands clamped to 5–95 %.
 //! - [`seed`]: deterministic seed derivation (every module/run draws from its own ChaCha stream).
 //! - [`Matrix`] — a row-major `f64` matrix, the exchange format between stages.
+//! - [`metrics`]: the movement MSE (px², numpy's convention) and mean distance, defined once.
 //! - [`io`]: atomic file writes, CSV and `.npy` helpers with errors that name the file and line.
 
 pub mod io;
+pub mod metrics;
 pub mod robot;
 pub mod seed;
 pub mod units;

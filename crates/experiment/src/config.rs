@@ -3,11 +3,11 @@
 //! the key (`conditions[2].loop.kappa = -1: expected a finite number > 0`).
 
 use purkinje_arm::SimArmParams;
-use purkinje_arm::target::TargetConfig;
 use purkinje_control::babble::BabbleConfig;
 use purkinje_control::cerebellum::{
-    AngleReference, ConfigError, Learner, LoopConfig, Paths, Schedule,
+    AngleReference, ConfigError, Lead, Learner, LoopConfig, Paths, Schedule,
 };
+use purkinje_control::target::TargetConfig;
 use purkinje_ik::MlpConfig;
 use purkinje_reservoir::{EsnEnsembleConfig, RebasicsConfig};
 use serde::{Deserialize, Serialize};
@@ -30,7 +30,7 @@ pub const SENSITIVITY_RATES_ESN_THETA: [f64; 3] = [1e-2, 3e-2, 1e-1];
 /// The step cap of `thesis-sensitivity` (slow rates need more steps than the thesis's 30).
 pub const SENSITIVITY_MAX_STEPS: usize = 60;
 
-/// The experiment's seeds (DESIGN.md §3).
+/// The experiment's seeds (`docs/ARCHITECTURE.md`, "Determinism").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Seeds {
@@ -253,7 +253,7 @@ impl ExperimentConfig {
                 .rebasics
                 .validate()
                 .map_err(|e| err("reservoirs.rebasics", e, "a valid reBASICS config"))?;
-            let t = self.target.loops_extended * purkinje_arm::target::COMMANDS_PER_LOOP;
+            let t = self.target.loops_extended * purkinje_control::target::COMMANDS_PER_LOOP;
             if self.reservoirs.rebasics.used_steps != t {
                 return Err(err(
                     "reservoirs.rebasics.used_steps",
@@ -284,11 +284,11 @@ impl ExperimentConfig {
                 return Err(err(format!("{key}.name"), &c.name, "a name no other condition has"));
             }
             c.loop_config.validate(&format!("{key}.loop"))?;
-            let ilc = c.loop_config.learner == Learner::Ilc;
+            let ilc = c.loop_config.learner.is_ilc();
             if ilc != (c.reservoir == ReservoirChoice::None) {
                 return Err(err(
                     format!("{key}.reservoir"),
-                    format!("{:?} with learner {:?}", c.reservoir, c.loop_config.learner),
+                    format!("{:?} with learner {}", c.reservoir, c.loop_config.learner.name()),
                     "reservoir = \"none\" exactly when loop.learner = \"ilc\"",
                 ));
             }
@@ -369,7 +369,7 @@ pub fn thesis_condition() -> ConditionConfig {
 /// path, the lead estimated from the MLP-only movement, κ = 0.5.
 pub fn recommended_condition() -> ConditionConfig {
     let mut c = ConditionConfig::new("recommended", ReservoirChoice::Rebasics, Paths::Input);
-    c.loop_config.auto_lead = true;
+    c.loop_config.lead = Lead::auto();
     c.loop_config.kappa = 0.5;
     c
 }
@@ -441,7 +441,7 @@ pub fn preset_thesis_sensitivity() -> ExperimentConfig {
                 continue;
             }
             let mut c = ConditionConfig::thesis(&format!("{name}-lr{}", rate_label(rate)), r, p);
-            c.loop_config.adam.learning_rate = rate;
+            c.loop_config.learner.set_learning_rate(rate);
             c.loop_config.max_steps = SENSITIVITY_MAX_STEPS;
             conditions.push(c);
         }
@@ -471,7 +471,7 @@ pub fn preset_thesis_bounds() -> ExperimentConfig {
             ] {
                 let label = format!("{name}{suffix}-lr{}", rate_label(rate));
                 let mut c = ConditionConfig::thesis(&label, r, p);
-                c.loop_config.adam.learning_rate = rate;
+                c.loop_config.learner.set_learning_rate(rate);
                 if clamped {
                     c.loop_config.angle_reference = AngleReference::Clamped;
                 }
@@ -497,8 +497,8 @@ pub fn preset_full(runs: usize) -> ExperimentConfig {
         }
     }
     let mut ilc = ConditionConfig::new("ilc-input", None, Paths::Input);
-    ilc.loop_config.learner = Learner::Ilc;
-    ilc.loop_config.auto_lead = true;
+    ilc.loop_config.learner = Learner::ilc();
+    ilc.loop_config.lead = Lead::auto();
     ilc.loop_config.kappa = 0.5;
     conditions.push(ilc);
     conditions.push(recommended_condition());
@@ -521,10 +521,10 @@ pub fn preset_variants() -> ExperimentConfig {
         f(&mut c.loop_config);
         c
     };
-    let lead = |l: &mut LoopConfig| l.auto_lead = true;
+    let lead = |l: &mut LoopConfig| l.lead = Lead::auto();
     let half = |l: &mut LoopConfig| l.kappa = 0.5;
     let both_switches = |l: &mut LoopConfig| {
-        l.auto_lead = true;
+        l.lead = Lead::auto();
         l.kappa = 0.5;
     };
     let learner = |learner: Learner| {
@@ -534,7 +534,7 @@ pub fn preset_variants() -> ExperimentConfig {
         }
     };
     let mut ilc = ConditionConfig::new("ilc-input", ReservoirChoice::None, Paths::Input);
-    ilc.loop_config.learner = Learner::Ilc;
+    ilc.loop_config.learner = Learner::ilc();
     both_switches(&mut ilc.loop_config);
     let conditions = vec![
         cond("both", Paths::Both, &|_| {}),
@@ -549,9 +549,9 @@ pub fn preset_variants() -> ExperimentConfig {
         cond("both-sequential", Paths::Both, &|l| l.schedule = Schedule::Sequential),
         cond("both-alternating", Paths::Both, &|l| l.schedule = Schedule::Alternating),
         cond("recommended-ridge", Paths::Input, &learner(Learner::Ridge)),
-        cond("recommended-lms", Paths::Input, &learner(Learner::Lms)),
-        cond("recommended-rls", Paths::Input, &learner(Learner::Rls)),
-        cond("recommended-hebbian", Paths::Input, &learner(Learner::Hebbian)),
+        cond("recommended-lms", Paths::Input, &learner(Learner::lms())),
+        cond("recommended-rls", Paths::Input, &learner(Learner::rls())),
+        cond("recommended-hebbian", Paths::Input, &learner(Learner::hebbian())),
         ilc,
     ];
     ExperimentConfig {
@@ -623,21 +623,20 @@ mod tests {
             assert_eq!(l.init, Init::GlorotUniform, "a Keras Dense layer's kernel");
             assert!(l.bias, "a Dense layer's (zero) bias");
             assert_eq!(
-                l.adam,
-                AdamParams {
+                l.learner.adam_params().copied(),
+                Some(AdamParams {
                     learning_rate: 1e-3,
                     beta1: 0.9,
                     beta2: 0.999,
                     epsilon: 1e-7,
                     epsilon_hat: true
-                },
+                }),
                 "Keras's Adam() defaults"
             );
-            assert_eq!(l.epochs, 50, "§4.8: E = 50, one full batch per epoch");
-            assert_eq!(l.learner, Learner::Adam);
+            assert_eq!(l.learner.epochs(), Some(50), "§4.8: E = 50, one full batch per epoch");
             assert_eq!(l.target_mode, TargetMode::Cumulative);
             assert_eq!(l.schedule, Schedule::Simultaneous);
-            assert_eq!((l.kappa, l.lead_ticks, l.auto_lead), (1.0, 0, false));
+            assert_eq!((l.kappa, l.lead), (1.0, Lead::None));
             assert_eq!(l.patience, 5, "§5.1: stop after 5 steps without a new best");
             assert_eq!(l.angle_reference, AngleReference::Mlp);
             assert!(!l.bound_input_correction && !l.bound_angle_correction);
@@ -645,8 +644,11 @@ mod tests {
         // `purkinje run`'s thesis condition is the thesis's too; purkinje's own keep theirs
         assert_eq!(thesis_condition().loop_config, LoopConfig::keras());
         let rec = recommended_condition().loop_config;
-        assert_eq!((rec.units, rec.adam), (Units::Normalised, AdamParams::default()));
-        assert_eq!(rec.adam.learning_rate, 0.1);
+        assert_eq!(
+            (rec.units, rec.learner.adam_params().copied()),
+            (Units::Normalised, Some(AdamParams::default()))
+        );
+        assert_eq!(rec.learner.adam_params().map(|a| a.learning_rate), Some(0.1));
         for c in &preset_variants().conditions {
             assert_eq!(c.loop_config.units, Units::Normalised, "{}", c.name);
         }
@@ -666,7 +668,7 @@ mod tests {
             assert!(SENSITIVITY_RATES.contains(&rate), "{}", c.name);
             let t = thesis.conditions.iter().find(|t| t.name == base).unwrap();
             let mut expected = t.loop_config.clone();
-            expected.adam.learning_rate = rate;
+            expected.learner.set_learning_rate(rate);
             expected.max_steps = SENSITIVITY_MAX_STEPS;
             assert_eq!(c.loop_config, expected, "{}", c.name);
             assert_eq!(c.reservoir, t.reservoir);

@@ -22,6 +22,7 @@
 //! ```
 
 pub mod config;
+pub mod files;
 pub mod report;
 pub mod runner;
 pub mod summary;

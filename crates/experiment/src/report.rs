@@ -5,16 +5,17 @@
 use std::path::Path;
 
 use purkinje_analysis::{metrics, spectrum};
-use purkinje_control::cerebellum::{AngleReference, LoopConfig, Paths};
+use purkinje_control::cerebellum::{AngleReference, Learner, LoopConfig, Paths};
 use purkinje_control::readout::{Init, Units};
+use purkinje_core::N_JOINTS;
 use purkinje_core::units::TICK_HZ;
-use purkinje_core::{Joints, Matrix, N_JOINTS, Pixel};
 use purkinje_report::doc::{fmt_mean_std, fmt_num, fmt_p};
 use purkinje_report::{
     ConditionCurves, Figure, Report, ReportError, Table, Thesis, VsTable, check_findings, figures,
 };
 
 use crate::config::THESIS_CONDITIONS;
+use crate::files::{self, SavedStep};
 use crate::runner::ExperimentOutput;
 use crate::summary::{
     ConditionSummary, Summary, curves_for, findings_input, main_thesis_group, thesis_groups,
@@ -30,15 +31,19 @@ fn regime(l: &LoopConfig) -> String {
         Init::Zeros => "W₀ = 0",
         Init::GlorotUniform => "Glorot W₀",
     };
-    let eps = if l.adam.epsilon_hat { "ε̂" } else { "ε" };
     let bias = if l.bias { ", bias" } else { "" };
-    format!(
-        "{units}, {init}{bias}, {} {:e} ({eps} {:e}), {} epochs",
-        format!("{:?}", l.learner).to_lowercase(),
-        l.adam.learning_rate,
-        l.adam.epsilon,
-        l.epochs
-    )
+    let learner = match l.learner {
+        Learner::Adam { epochs, adam } => {
+            let eps = if adam.epsilon_hat { "ε̂" } else { "ε" };
+            format!("adam {:e} ({eps} {:e}), {epochs} epochs", adam.learning_rate, adam.epsilon)
+        }
+        Learner::Ridge => format!("ridge λ {:e}", l.ridge_lambda),
+        Learner::Lms { rate } => format!("lms η {rate:e}"),
+        Learner::Hebbian { rate, decay } => format!("hebbian η {rate:e}, λ {decay:e}"),
+        Learner::Rls { delta } => format!("rls δ {delta:e}"),
+        Learner::Ilc { sigma_ticks } => format!("ilc σ {sigma_ticks} ticks"),
+    };
+    format!("{units}, {init}{bias}, {learner}")
 }
 
 /// The loop's options beside the thesis's (e_θ reference, bounds) in words, or "—".
@@ -101,11 +106,7 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
                 c.reservoir.label().to_string(),
                 format!("{:?}", l.paths).to_lowercase(),
                 regime(l),
-                if l.auto_lead {
-                    format!("auto (≤ {})", l.max_lead_ticks)
-                } else {
-                    l.lead_ticks.to_string()
-                },
+                l.lead.describe(),
                 fmt_num(l.kappa, 2),
                 format!("{:?}", l.schedule).to_lowercase(),
                 options(l),
@@ -386,31 +387,12 @@ fn where_run(out: &ExperimentOutput) -> String {
 }
 
 /// One saved movement of a run (`runs/<condition>/run-<r>/step-<k>/*.npy`).
-struct SavedStep {
-    pos_px: Vec<Pixel>,
-    commands: Vec<Joints>,
-    desired: Vec<Joints>,
-}
-
 fn load_step(dir: &Path, condition: &str, run: usize, step: usize) -> Result<SavedStep, String> {
-    let d = crate::runner::run_dir(dir, condition, run).join(format!("step-{step:03}"));
-    let read = |name: &str, cols: usize| -> Result<Matrix, String> {
-        let p = d.join(name);
-        let m = Matrix::read_npy(&p).map_err(|e| e.to_string())?;
-        if m.cols == cols {
-            Ok(m)
-        } else {
-            Err(format!("{} has {} columns, expected {cols}", p.display(), m.cols))
-        }
-    };
-    let joints = |m: Matrix| -> Vec<Joints> {
-        m.data.chunks_exact(4).map(|r| Joints([r[0], r[1], r[2], r[3]])).collect()
-    };
-    let pos = read("pos_px.npy", 2)?;
-    Ok(SavedStep {
-        pos_px: pos.data.chunks_exact(2).map(|r| Pixel::new(r[0], r[1])).collect(),
-        commands: joints(read("commands.npy", 4)?),
-        desired: joints(read("desired_joints.npy", 4)?),
+    files::load_step(&files::run_dir(dir, condition, run), step).map_err(|e| {
+        use std::fmt::Write as _;
+        let mut text = e.to_string();
+        let _ = write!(text, ": {}", e.source);
+        text
     })
 }
 

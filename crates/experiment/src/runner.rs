@@ -20,14 +20,16 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use purkinje_arm::SimArm;
-use purkinje_arm::target::{TargetRecording, record_target, replay_mse};
-use purkinje_arm::workspace::Extent;
 use purkinje_control::babble::babble;
-use purkinje_control::cerebellum::{CerebellarLoop, LoopError, LoopState, StepOutcome};
+use purkinje_control::cerebellum::{
+    CerebellarLoop, LoopError, LoopState, RunError, StepDriver, StepLog, StepOutcome,
+};
 use purkinje_control::dataset::Dataset;
 use purkinje_control::movement::{MovementTiming, play};
 use purkinje_control::target::{Target, mse_px2};
-use purkinje_core::io::{Table, write_atomic, write_json};
+use purkinje_control::target::{TargetRecording, record_target, replay_mse};
+use purkinje_control::workspace::Extent;
+use purkinje_core::io::{write_atomic, write_json};
 use purkinje_core::seed::derive_seed;
 use purkinje_core::{Joints, Matrix, Robot};
 use purkinje_ik::{IkModel, Mapping};
@@ -36,6 +38,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ConditionConfig, ExperimentConfig, ReservoirChoice, ThetaSource};
+use crate::files::{self, FileError};
 
 /// [`RobotSource::describe`] of the simulator.
 pub const SIMULATED_ARM: &str = "simulated arm";
@@ -183,23 +186,28 @@ pub enum ExperimentError {
         path: PathBuf,
     },
     /// A file operation.
-    #[error("{what}: {message}")]
+    #[error("{what}")]
     Io {
         /// What was being done.
         what: String,
-        /// The error.
-        message: String,
+        /// The cause.
+        #[source]
+        source: BoxError,
     },
+    /// A run's file.
+    #[error(transparent)]
+    File(#[from] FileError),
     /// Stopped on purpose after a number of steps (`stop_after_steps` or `cancel`).
     #[error("stopped after {0} training steps (resume with --resume)")]
     Interrupted(usize),
     /// A stage failed.
-    #[error("{stage}: {message}")]
+    #[error("{stage}")]
     Stage {
         /// The stage.
         stage: String,
-        /// The error.
-        message: String,
+        /// The cause.
+        #[source]
+        source: BoxError,
     },
     /// The training loop failed.
     #[error("condition {condition}, run {run}: {source}")]
@@ -214,13 +222,16 @@ pub enum ExperimentError {
     },
 }
 
-fn io<E: std::fmt::Display>(what: impl Into<String>) -> impl FnOnce(E) -> ExperimentError {
+/// A boxed cause.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+fn io<E: Into<BoxError>>(what: impl Into<String>) -> impl FnOnce(E) -> ExperimentError {
     let what = what.into();
-    move |e| ExperimentError::Io { what, message: e.to_string() }
+    move |e| ExperimentError::Io { what, source: e.into() }
 }
 
-fn stage<E: std::fmt::Display>(name: &str) -> impl FnOnce(E) -> ExperimentError + '_ {
-    move |e| ExperimentError::Stage { stage: name.into(), message: e.to_string() }
+fn stage<E: Into<BoxError>>(name: &str) -> impl FnOnce(E) -> ExperimentError + '_ {
+    move |e| ExperimentError::Stage { stage: name.into(), source: e.into() }
 }
 
 /// What the shared stages produced.
@@ -539,86 +550,7 @@ fn theta_features(
     ensemble.features(&input).map_err(stage("running the ESN ensemble"))
 }
 
-fn joints_matrix(j: &[Joints]) -> Matrix {
-    Matrix { rows: j.len(), cols: 4, data: j.iter().flat_map(|x| x.0).collect() }
-}
-
-fn save_step(dir: &Path, out: &StepOutcome) -> Result<(), ExperimentError> {
-    let d = dir.join(format!("step-{:03}", out.log.step));
-    let w =
-        |name: &str, m: Matrix| m.write_npy(&d.join(name)).map_err(io(format!("writing {name}")));
-    w("commands.npy", joints_matrix(&out.movement.commands))?;
-    w("joints_pct.npy", joints_matrix(&out.movement.joints_pct))?;
-    w("desired_joints.npy", joints_matrix(&out.desired_joints))?;
-    w(
-        "pos_px.npy",
-        Matrix {
-            rows: out.movement.pos_px.len(),
-            cols: 2,
-            data: out.movement.pos_px.iter().flat_map(|p| [p.x, p.y]).collect(),
-        },
-    )?;
-    w(
-        "corrections.npy",
-        Matrix {
-            rows: out.corrections.len(),
-            cols: 6,
-            data: out.corrections.iter().flat_map(|c| *c).collect(),
-        },
-    )?;
-    Ok(())
-}
-
-fn write_log(dir: &Path, state: &LoopState) -> Result<(), ExperimentError> {
-    let mut t = Table::new([
-        "step",
-        "mse_px2",
-        "rmse_px",
-        "rmse_cm",
-        "mean_distance_px",
-        "angle_rms_pct",
-        "best_mse_px2",
-        "is_best",
-        "lost_ticks",
-        "clamped_ticks",
-        "bound_px_ticks",
-        "bound_pct_ticks",
-        "max_correction_px",
-        "max_correction_pct",
-        "lead_ticks",
-        "fit_loss_before",
-        "fit_loss_after",
-        "ridge_loss",
-    ]);
-    for s in &state.log {
-        t.rows.push(vec![
-            s.step as f64,
-            s.mse_px2,
-            s.rmse_px,
-            s.rmse_cm,
-            s.mean_distance_px,
-            s.angle_rms_pct,
-            s.best_mse_px2,
-            f64::from(u8::from(s.is_best)),
-            s.lost_ticks as f64,
-            s.clamped_ticks as f64,
-            s.bound_px_ticks as f64,
-            s.bound_pct_ticks as f64,
-            s.max_correction_px,
-            s.max_correction_pct,
-            s.lead_ticks as f64,
-            s.fit_loss_before,
-            s.fit_loss_after,
-            s.ridge_loss,
-        ]);
-    }
-    t.write_csv(&dir.join("steps.csv")).map_err(io("writing steps.csv"))
-}
-
-/// The folder of one run of one condition.
-pub fn run_dir(out: &Path, condition: &str, run: usize) -> PathBuf {
-    out.join("runs").join(condition).join(format!("run-{run}"))
-}
+pub use crate::files::run_dir;
 
 /// What every job of an experiment shares.
 struct JobContext<'a> {
@@ -648,29 +580,12 @@ fn run_job(
     let lerr = |source| ExperimentError::Loop { condition: cond.name.clone(), run, source };
     let state_path = dir.join("state.json");
     let ik = &shared.ik;
-    let theta_for = |lp: &CerebellarLoop, source: ThetaSource| -> Vec<Joints> {
-        let s = lp.state();
-        let v = match source {
-            ThetaSource::Achieved => &s.last_joints_pct,
-            ThetaSource::Commanded => &s.last_commands,
-        };
-        if v.is_empty() { target.pos_px.iter().map(|p| ik.joints(*p)).collect() } else { v.clone() }
-    };
     let lp = source.with(cfg, Some(&shared.target.commands), |robot| {
         let mut lp = if state_path.exists() {
             let text = std::fs::read_to_string(&state_path).map_err(io("reading state.json"))?;
             let state: LoopState = serde_json::from_str(&text).map_err(io("parsing state.json"))?;
             if source.is_simulated() {
-                // replaying the completed steps restores the simulator's state exactly
-                for k in 0..state.step {
-                    let p = dir.join(format!("step-{k:03}")).join("commands.npy");
-                    let m = Matrix::read_npy(&p).map_err(io(format!("reading {}", p.display())))?;
-                    let cmds: Vec<Joints> = (0..m.rows)
-                        .map(|r| Joints([m.get(r, 0), m.get(r, 1), m.get(r, 2), m.get(r, 3)]))
-                        .collect();
-                    play(robot, &cmds, &cond.loop_config.timing)
-                        .map_err(stage("replaying a saved step"))?;
-                }
+                replay_steps(robot, &dir, state.step, &cond.loop_config.timing)?;
             }
             CerebellarLoop::from_state(cond.loop_config.clone(), target.clone(), state)
                 .map_err(lerr)?
@@ -682,60 +597,136 @@ fn run_job(
         if let Some(w) = shared.info.workspace_px {
             lp.set_workspace(w);
         }
-        match features {
-            Some(Features::Static(m)) => lp.set_features(m).map_err(lerr)?,
-            Some(Features::Theta { ensemble, scaling, .. }) => {
-                let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
-                lp.set_features(&f).map_err(lerr)?;
-            }
-            None => {}
-        }
-        while !lp.is_done() {
-            if cx.stop_after.is_some_and(|n| lp.state().step >= n)
-                || cx.cancel.is_some_and(|c| c.load(Ordering::SeqCst))
-            {
-                return Err(ExperimentError::Interrupted(lp.state().step));
-            }
-            let out = lp.step(robot, |p| ik.joints(p)).map_err(lerr)?;
-            save_step(&dir, &out)?;
-            write_log(&dir, lp.state())?;
-            write_json(&state_path, lp.state()).map_err(io("writing state.json"))?;
-            (cx.events)(Event::Step {
-                condition: cond.name.clone(),
-                run,
-                step: out.log.step,
-                mse_px2: out.log.mse_px2,
-                best_mse_px2: out.log.best_mse_px2,
-                done: out.stopped.is_some(),
-            });
-            if !lp.is_done()
-                && let Some(Features::Theta { ensemble, scaling, .. }) = features
-            {
-                let f = theta_features(ensemble, scaling, target, &theta_for(&lp, cond.theta))?;
-                lp.set_features(&f).map_err(lerr)?;
-            }
-        }
+        let mut driver = JobDriver {
+            cx,
+            cond,
+            run,
+            dir: &dir,
+            state_path: &state_path,
+            features,
+            fresh_static: true,
+        };
+        lp.run(robot, |p| ik.joints(p), &mut driver).map_err(|e| match e {
+            RunError::Loop(e) => lerr(e),
+            RunError::Driver(e) => e,
+        })?;
         Ok(lp)
     })?;
-    let s = lp.state();
-    let best = s.best.as_ref();
-    let result = RunResult {
-        condition: cond.name.clone(),
-        run,
-        mse_px2: s.log.iter().map(|l| l.mse_px2).collect(),
-        best_mse_px2: best.map_or(f64::NAN, |b| b.mse_px2),
-        best_step: best.map_or(0, |b| b.step),
-        steps: s.log.len(),
-        stop: s.stopped.map_or_else(|| "not stopped".to_string(), |r| r.to_string()),
-        lead_ticks: s.lead_ticks,
-        max_correction_px: s.log.iter().map(|l| l.max_correction_px).collect(),
-        max_correction_pct: s.log.iter().map(|l| l.max_correction_pct).collect(),
-        clamped_ticks: s.log.iter().map(|l| l.clamped_ticks).collect(),
-        bound_px_ticks: s.log.iter().map(|l| l.bound_px_ticks).collect(),
-        bound_pct_ticks: s.log.iter().map(|l| l.bound_pct_ticks).collect(),
-    };
+    let result = RunResult::of(&cond.name, run, lp.state());
     write_json(&result_path, &result).map_err(io("writing result.json"))?;
     Ok(result)
+}
+
+/// Replays the saved commands of the first `steps` steps: on a simulator (deterministic given
+/// its seed) this restores the robot's state exactly.
+fn replay_steps(
+    robot: &mut dyn Robot,
+    dir: &Path,
+    steps: usize,
+    timing: &MovementTiming,
+) -> Result<(), ExperimentError> {
+    for k in 0..steps {
+        let cmds = files::load_commands(dir, k)?;
+        play(robot, &cmds, timing).map_err(stage("replaying a saved step"))?;
+    }
+    Ok(())
+}
+
+impl RunResult {
+    /// The result of a finished loop.
+    fn of(condition: &str, run: usize, s: &LoopState) -> Self {
+        let best = s.best.as_ref();
+        let per_step = |f: fn(&StepLog) -> f64| s.log.iter().map(f).collect();
+        let count = |f: fn(&StepLog) -> usize| s.log.iter().map(f).collect();
+        RunResult {
+            condition: condition.to_string(),
+            run,
+            mse_px2: per_step(|l| l.mse_px2),
+            best_mse_px2: best.map_or(f64::NAN, |b| b.mse_px2),
+            best_step: best.map_or(0, |b| b.step),
+            steps: s.log.len(),
+            stop: s.stopped.map_or_else(|| "not stopped".to_string(), |r| r.to_string()),
+            lead_ticks: s.lead_ticks,
+            max_correction_px: per_step(|l| l.max_correction_px),
+            max_correction_pct: per_step(|l| l.max_correction_pct),
+            clamped_ticks: count(|l| l.clamped_ticks),
+            bound_px_ticks: count(|l| l.bound_px_ticks),
+            bound_pct_ticks: count(|l| l.bound_pct_ticks),
+        }
+    }
+}
+
+/// The loop's hooks inside one job: stop requests before each step, the θ-driven features
+/// refreshed from the last movement, and the step's files and event after it.
+struct JobDriver<'a> {
+    cx: &'a JobContext<'a>,
+    cond: &'a ConditionConfig,
+    run: usize,
+    dir: &'a Path,
+    state_path: &'a Path,
+    features: Option<&'a Features>,
+    /// Static features not yet handed to the loop.
+    fresh_static: bool,
+}
+
+impl JobDriver<'_> {
+    fn theta(&self, state: &LoopState) -> Vec<Joints> {
+        let v = match self.cond.theta {
+            ThetaSource::Achieved => &state.last_joints_pct,
+            ThetaSource::Commanded => &state.last_commands,
+        };
+        if v.is_empty() {
+            let ik = &self.cx.shared.ik;
+            self.cx.target.pos_px.iter().map(|p| ik.joints(*p)).collect()
+        } else {
+            v.clone()
+        }
+    }
+}
+
+impl StepDriver for JobDriver<'_> {
+    type Error = ExperimentError;
+
+    fn before_step(&mut self, state: &LoopState) -> Result<(), ExperimentError> {
+        if self.cx.stop_after.is_some_and(|n| state.step >= n)
+            || self.cx.cancel.is_some_and(|c| c.load(Ordering::SeqCst))
+        {
+            return Err(ExperimentError::Interrupted(state.step));
+        }
+        Ok(())
+    }
+
+    fn features(&mut self, state: &LoopState) -> Result<Option<Matrix>, ExperimentError> {
+        match self.features {
+            Some(Features::Static(m)) if self.fresh_static => {
+                self.fresh_static = false;
+                Ok(Some((**m).clone()))
+            }
+            Some(Features::Theta { ensemble, scaling }) => {
+                theta_features(ensemble, scaling, self.cx.target, &self.theta(state)).map(Some)
+            }
+            _ => Ok(None),
+        }
+    }
+
+    fn after_step(
+        &mut self,
+        lp: &CerebellarLoop,
+        out: &StepOutcome,
+    ) -> Result<(), ExperimentError> {
+        files::save_step(self.dir, out)?;
+        files::write_steps_csv(self.dir, &lp.state().log)?;
+        write_json(self.state_path, lp.state()).map_err(io("writing state.json"))?;
+        (self.cx.events)(Event::Step {
+            condition: self.cond.name.clone(),
+            run: self.run,
+            step: out.log.step,
+            mse_px2: out.log.mse_px2,
+            best_mse_px2: out.log.best_mse_px2,
+            done: out.stopped.is_some(),
+        });
+        Ok(())
+    }
 }
 
 /// Runs (or resumes) an experiment into `opts.out_dir`.

@@ -11,7 +11,7 @@ use purkinje_analysis::stats::compare;
 use purkinje_core::units::CM_PER_PX;
 use serde::{Deserialize, Serialize};
 
-use purkinje_control::cerebellum::{AngleReference, Learner, LoopConfig};
+use purkinje_control::cerebellum::{AngleReference, Lead, Learner, LoopConfig};
 use purkinje_report::{ConditionCurves, FindingsInput, check_findings};
 
 use crate::config::{ExperimentConfig, ReservoirChoice, THESIS_CONDITIONS};
@@ -169,9 +169,8 @@ pub struct Sensitivity {
 /// cumulative target, e_θ against the MLP's θ_d, no bounds (any readout regime or rate).
 pub fn is_thesis_loop(l: &LoopConfig) -> bool {
     let d = LoopConfig::default();
-    l.learner == Learner::Adam
-        && !l.auto_lead
-        && l.lead_ticks == 0
+    matches!(l.learner, Learner::Adam { .. })
+        && l.lead == Lead::None
         && l.kappa == d.kappa
         && l.smoothness == 0.0
         && l.schedule == d.schedule
@@ -201,7 +200,9 @@ pub fn thesis_groups(cfg: &ExperimentConfig) -> Vec<ThesisGroup> {
         else {
             continue;
         };
-        let rate = c.loop_config.adam.learning_rate;
+        let Some(rate) = c.loop_config.learner.adam_params().map(|a| a.learning_rate) else {
+            continue;
+        };
         let g = match groups.iter().position(|g| g.learning_rate == rate) {
             Some(g) => &mut groups[g],
             None => {

@@ -1,5 +1,6 @@
-//! The target movement y_d(t): 600 × 2 pixels (§4.6: five loops of 120 points), saved and
-//! reloaded as CSV (`x_px,y_px`) or `.npy` (600 × 2).
+//! The target movement y_d(t): 600 × 2 pixels (§4.6: five loops of 120 points), recorded on
+//! a robot from the joint sines ([`record`]), saved and reloaded as CSV (`x_px,y_px`) or
+//! `.npy` (600 × 2).
 
 use std::path::Path;
 
@@ -141,25 +142,13 @@ impl Target {
     }
 }
 
-/// numpy's `mean((a − b)²)` over the T × 2 arrays, in px² (DESIGN.md §3); NaN when empty.
-pub fn mse_px2(actual: &[Pixel], desired: &[Pixel]) -> f64 {
-    let n = actual.len().min(desired.len());
-    if n == 0 {
-        return f64::NAN;
-    }
-    let s: f64 =
-        actual.iter().zip(desired).map(|(a, d)| (a.x - d.x).powi(2) + (a.y - d.y).powi(2)).sum();
-    s / (2 * n) as f64
-}
+mod record;
 
-/// Mean Euclidean distance per point, in px; NaN when empty.
-pub fn mean_distance_px(actual: &[Pixel], desired: &[Pixel]) -> f64 {
-    let n = actual.len().min(desired.len());
-    if n == 0 {
-        return f64::NAN;
-    }
-    actual.iter().zip(desired).map(|(a, d)| a.distance(d)).sum::<f64>() / n as f64
-}
+pub use purkinje_core::metrics::{mean_distance_px, mse_px2};
+pub use record::{
+    COMMANDS_PER_LOOP, Closing, RecordError, SINE_AMPLITUDE_PCT, SINE_CENTRE_PCT, TargetConfig,
+    TargetRecording, close_loop, play_and_record, record_target, replay_mse, sine_commands,
+};
 
 #[cfg(test)]
 mod tests {

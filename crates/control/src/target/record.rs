@@ -1,4 +1,4 @@
-//! The thesis's target movement (§4.6), generic over any [`Robot`].
+//! Recording the thesis's target movement (§4.6) on any [`Robot`].
 //!
 //! [`sine_commands`] gives the joint sines (120 commands per 4 s loop; J1 a cosine from 95 %,
 //! J2 a sine from 50 %, one period per loop, 90° apart; J3 and J4 two sine periods per loop
@@ -8,6 +8,7 @@
 //! 5 loops = 600 points. [`replay_mse`] replays the sines and scores each replay with numpy's
 //! `mean((y_a − y_d)²)` over the 600 × 2 array.
 
+use purkinje_core::metrics::mse_px2;
 use purkinje_core::{Joints, Pixel, Robot, RobotError};
 use serde::{Deserialize, Serialize};
 
@@ -77,9 +78,9 @@ impl Default for TargetConfig {
     }
 }
 
-/// Why a target could not be recorded or replayed.
+/// Why the target could not be recorded or replayed on the robot.
 #[derive(Debug, thiserror::Error)]
-pub enum TargetError {
+pub enum RecordError {
     /// The robot stopped.
     #[error(transparent)]
     Robot(#[from] RobotError),
@@ -137,7 +138,7 @@ pub fn play_and_record<R: Robot + ?Sized>(
     robot: &mut R,
     commands: &[Joints],
     settle_ticks: u64,
-) -> Result<Vec<Pixel>, TargetError> {
+) -> Result<Vec<Pixel>, RecordError> {
     let Some(first) = commands.first() else {
         return Ok(Vec::new());
     };
@@ -158,7 +159,7 @@ pub fn play_and_record<R: Robot + ?Sized>(
     }
     // leading unseen ticks with no earlier detection take the first detection
     let Some(first_seen) = seen.iter().flatten().next().copied() else {
-        return Err(TargetError::NeverSeen { what: "movement" });
+        return Err(RecordError::NeverSeen { what: "movement" });
     };
     Ok(seen.into_iter().map(|p| p.unwrap_or(first_seen)).collect())
 }
@@ -206,15 +207,15 @@ pub fn close_loop(loop_px: &[Pixel], closing: Closing, points: usize) -> Vec<Pix
 pub fn record_target<R: Robot + ?Sized>(
     robot: &mut R,
     config: &TargetConfig,
-) -> Result<TargetRecording, TargetError> {
+) -> Result<TargetRecording, RecordError> {
     if config.loops_played == 0 {
-        return Err(TargetError::Zero { field: "loops_played" });
+        return Err(RecordError::Zero { field: "loops_played" });
     }
     if config.loops_extended == 0 {
-        return Err(TargetError::Zero { field: "loops_extended" });
+        return Err(RecordError::Zero { field: "loops_extended" });
     }
     if config.closing_points >= COMMANDS_PER_LOOP {
-        return Err(TargetError::ClosingTooLong {
+        return Err(RecordError::ClosingTooLong {
             points: config.closing_points,
             loop_len: COMMANDS_PER_LOOP,
         });
@@ -236,16 +237,6 @@ pub fn record_target<R: Robot + ?Sized>(
     })
 }
 
-/// numpy's `mean((a − b)²)` over the N × 2 arrays of two pixel sequences, in px².
-pub fn mse_px2(a: &[Pixel], b: &[Pixel]) -> f64 {
-    let n = a.len().min(b.len());
-    if n == 0 {
-        return f64::NAN;
-    }
-    let sum: f64 = a.iter().zip(b).map(|(p, q)| (p.x - q.x).powi(2) + (p.y - q.y).powi(2)).sum();
-    sum / (2 * n) as f64
-}
-
 /// Replays the target's commands `repeats` times (each time settling `settle_ticks` at the
 /// first command, which doubles as the rest between movements) and returns each replay's
 /// MSE against the target, in px².
@@ -254,9 +245,9 @@ pub fn replay_mse<R: Robot + ?Sized>(
     target: &TargetRecording,
     repeats: usize,
     settle_ticks: u64,
-) -> Result<Vec<f64>, TargetError> {
+) -> Result<Vec<f64>, RecordError> {
     if target.target_px.len() != target.commands.len() {
-        return Err(TargetError::LengthMismatch {
+        return Err(RecordError::LengthMismatch {
             target: target.target_px.len(),
             commands: target.commands.len(),
         });
