@@ -244,48 +244,7 @@ impl Dataset {
         let mut samples = Vec::with_capacity(table.rows.len());
         for (r, row) in table.rows.iter().enumerate() {
             let line = lines.get(r).copied().unwrap_or(r + 2);
-            let get = |k: usize| row[idx[k]];
-            let bad = |k: usize, expected: &'static str| DatasetError::BadValue {
-                path: path.into(),
-                line,
-                column: COLUMNS[k],
-                value: get(k),
-                expected,
-            };
-            let tick = get(0);
-            if !(tick.is_finite() && tick >= 0.0 && tick.fract() == 0.0) {
-                return Err(bad(0, "a whole number of ticks >= 0"));
-            }
-            let mut commanded = [0.0; N_JOINTS];
-            let mut achieved = [0.0; N_JOINTS];
-            for j in 0..N_JOINTS {
-                commanded[j] = get(2 + j);
-                if !commanded[j].is_finite() {
-                    return Err(bad(2 + j, "a finite joint command in %"));
-                }
-                achieved[j] = get(6 + j);
-            }
-            let valid = get(13);
-            let pixel = match valid {
-                1.0 => {
-                    if !(get(10).is_finite() && get(11).is_finite()) {
-                        let k = if get(10).is_finite() { 11 } else { 10 };
-                        return Err(bad(k, "a finite pixel on a valid sample"));
-                    }
-                    Some(Pixel::new(get(10), get(11)))
-                }
-                0.0 => None,
-                _ => return Err(bad(13, "0 or 1")),
-            };
-            let time_s = if get(1).is_finite() { get(1) } else { tick * TICK_S };
-            samples.push(Sample {
-                tick: tick as u64,
-                time_s,
-                commanded: Joints(commanded),
-                achieved: Joints(achieved),
-                pixel,
-                depth_mm: opt(get(12)),
-            });
+            samples.push(sample_of_row(path, line, &|k| row[idx[k]])?);
         }
         Ok(Self { samples, provenance: None })
     }
@@ -344,6 +303,54 @@ impl Dataset {
         pixels.truncate(n);
         pixels
     }
+}
+
+/// One CSV row as a sample; `get(k)` is the value of column `COLUMNS[k]`.
+fn sample_of_row(
+    path: &Path,
+    line: usize,
+    get: &dyn Fn(usize) -> f64,
+) -> Result<Sample, DatasetError> {
+    let bad = |k: usize, expected: &'static str| DatasetError::BadValue {
+        path: path.into(),
+        line,
+        column: COLUMNS[k],
+        value: get(k),
+        expected,
+    };
+    let tick = get(0);
+    if !(tick.is_finite() && tick >= 0.0 && tick.fract() == 0.0) {
+        return Err(bad(0, "a whole number of ticks >= 0"));
+    }
+    let mut commanded = [0.0; N_JOINTS];
+    let mut achieved = [0.0; N_JOINTS];
+    for j in 0..N_JOINTS {
+        commanded[j] = get(2 + j);
+        if !commanded[j].is_finite() {
+            return Err(bad(2 + j, "a finite joint command in %"));
+        }
+        achieved[j] = get(6 + j);
+    }
+    let pixel = match get(13) {
+        1.0 => {
+            if !(get(10).is_finite() && get(11).is_finite()) {
+                let k = if get(10).is_finite() { 11 } else { 10 };
+                return Err(bad(k, "a finite pixel on a valid sample"));
+            }
+            Some(Pixel::new(get(10), get(11)))
+        }
+        0.0 => None,
+        _ => return Err(bad(13, "0 or 1")),
+    };
+    let time_s = if get(1).is_finite() { get(1) } else { tick * TICK_S };
+    Ok(Sample {
+        tick: tick as u64,
+        time_s,
+        commanded: Joints(commanded),
+        achieved: Joints(achieved),
+        pixel,
+        depth_mm: opt(get(12)),
+    })
 }
 
 #[cfg(test)]
