@@ -30,7 +30,7 @@ pub struct Args {
     /// Runs (seeded repetitions) per condition (default: the config's; the presets use 3).
     #[arg(long)]
     pub runs: Option<usize>,
-    /// Results directory (default: results/<experiment name>).
+    /// Results directory (default: results/NAME, NAME the experiment's name).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Shared options.
