@@ -1,8 +1,9 @@
 //! Movement error and trajectory statistics.
 //!
 //! - [`movement_mse_px2`]: the thesis's MSE, numpy's `mean((y_a − y_d)²)` over the T × 2 array
-//!   (DESIGN.md §3): `MSE = 1/(2T) Σ_t [(x_a − x_d)² + (y_a − y_d)²]` in px²;
-//!   [`rmse_px`] = √MSE, [`px_to_cm`] with the camera scale `CM_PER_PX`;
+//!   (`docs/ARCHITECTURE.md`, "Units and signs"):
+//!   `MSE = 1/(2T) Σ_t [(x_a − x_d)² + (y_a − y_d)²]` in px²; [`rmse_px`] = √MSE, [`px_to_cm`]
+//!   with the camera scale `CM_PER_PX`;
 //!   [`mean_distance_px`] = `1/T Σ_t ‖p_a(t) − p_d(t)‖`. [`MovementError`] bundles them.
 //! - [`per_loop_stats`]: mean and standard deviation per point over the loops of a movement
 //!   (600 ticks = 5 loops × 120; Fig. 4.10b/c), [`mse_per_loop`].

@@ -12,7 +12,7 @@
 //!   findings per Adam rate, when the thesis's conditions ran at several rates).
 //! - [`report`]: `report.md` / `report.html` with the thesis's numbers beside this run's.
 //!
-//! Results directory (DESIGN.md §6):
+//! Results directory (`docs/ARCHITECTURE.md`, "Files on disk"):
 //!
 //! ```text
 //! DIR/config.toml                       resolved config (seeds, version)

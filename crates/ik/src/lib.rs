@@ -17,8 +17,9 @@
 //!   Algorithm 1's timing and measure the reached–desired distance (Figure 4.5–4.6).
 //! - [`Adam`]: the optimiser, over a flat parameter vector, reusable elsewhere.
 //!
-//! The network is hand-written (DESIGN.md §7: burn and candle take minutes to build and are
-//! slower on nets this small); its backpropagation is checked against finite differences.
+//! The network is hand-written (burn and candle take minutes to build and are slower on nets
+//! this small); its backpropagation is checked against finite differences. Its place in the
+//! system: `docs/ARCHITECTURE.md`, "The models".
 //!
 //! ```
 //! use purkinje_core::{Matrix, Pixel};
