@@ -9,7 +9,7 @@ use purkinje_control::cerebellum::{AngleReference, LoopConfig, Paths};
 use purkinje_control::readout::{Init, Units};
 use purkinje_core::units::TICK_HZ;
 use purkinje_core::{Joints, Matrix, N_JOINTS, Pixel};
-use purkinje_report::doc::{fmt_mean_std, fmt_num, fmt_p};
+use purkinje_report::doc::{fmt_count_mean, fmt_mean_std, fmt_num, fmt_p};
 use purkinje_report::{
     ConditionCurves, Figure, Report, ReportError, Table, Thesis, VsTable, check_findings, figures,
 };
@@ -141,8 +141,8 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
                 },
                 fmt_mean_std(&c.best_rmse_px, 1),
                 fmt_mean_std(&c.best_rmse_cm, 2),
-                fmt_num(c.best_step, 1),
-                fmt_num(c.steps, 1),
+                fmt_count_mean(c.best_step, c.runs),
+                fmt_count_mean(c.steps, c.runs),
                 c.stops.join(", "),
             ]);
         }
@@ -184,7 +184,12 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
             ]);
         }
         sec.table(t);
-        if !s.tests.is_empty() {
+        if !s.tests.is_empty() && s.conditions.iter().all(|c| c.runs < 2) {
+            sec.paragraph(
+                "No Welch's t-test between conditions: every condition has one run, and the test \
+                 needs at least two runs per condition.",
+            );
+        } else if !s.tests.is_empty() {
             let mut t = Table::new(
                 "Welch's t-test between conditions (best MSE per run)",
                 ["a", "b", "n_a", "n_b", "t", "df", "p", "Hedges' g", "note"],
@@ -220,7 +225,7 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
                 "{} px² ({} cm), best step {}",
                 fmt_num(c.best_mse_px2, 0),
                 fmt_num(c.best_rmse_cm.mean, 2),
-                fmt_num(c.best_step, 1)
+                fmt_count_mean(c.best_step, c.runs)
             )
         })
     };
@@ -342,12 +347,12 @@ fn sensitivity_section(r: &mut Report, s: &Summary) {
     let sec = r.section("Sensitivity to the Adam learning rate");
     sec.paragraph(
         "The thesis's conditions in its readout regime at each rate, everything else the same; \
-         best MSE px², mean ± std over runs (mean best step). The findings' rules are those of \
-         the table above, applied to each rate's curves.",
+         best MSE px², mean ± std over runs, and the best step. The findings' rules are those \
+         of the table above, applied to each rate's curves.",
     );
     let mut head = vec!["Adam rate".to_string()];
     head.extend(THESIS_CONDITIONS.iter().map(|c| c.0.to_string()));
-    let mut t = Table::new("Best MSE px² (best step) per rate", head);
+    let mut t = Table::new("Best MSE px² and best step per rate", head);
     for row in &s.sensitivity {
         let mut cells = vec![format!("{:e}", row.learning_rate)];
         for (name, _, _) in THESIS_CONDITIONS {
@@ -357,7 +362,11 @@ fn sensitivity_section(r: &mut Report, s: &Summary) {
                 } else {
                     String::new()
                 };
-                format!("{}{std} ({})", fmt_num(p.best_mse_px2, 0), fmt_num(p.best_step, 1))
+                format!(
+                    "{}{std}, step {}",
+                    fmt_num(p.best_mse_px2, 0),
+                    fmt_count_mean(p.best_step, p.runs)
+                )
             }));
         }
         t.push_row(cells);

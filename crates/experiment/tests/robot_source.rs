@@ -121,6 +121,24 @@ fn a_shared_robot_runs_every_stage_and_job_and_resumes() {
     assert_eq!(s.robot, "lab robot");
     let report = purkinje_experiment::report::build_report(&out, &s).to_markdown().unwrap();
     assert!(report.contains("Robot: lab robot"), "{report}");
+
+    // one run per condition: the step counts are whole numbers, and there is no Welch table
+    // whose only row says "sample a has 1 value(s)", but a line saying why
+    for c in &s.conditions {
+        let row = report
+            .lines()
+            .find(|l| l.starts_with(&format!("| {} | 1 |", c.name)))
+            .unwrap_or_else(|| panic!("no results row for {}: {report}", c.name));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        // | condition | n | MLP-only | best MSE | RMSE px | RMSE cm | best step | steps | stops |
+        let (best_step, steps) = (cells[7], cells[8]);
+        let result = out.runs.iter().find(|r| r.condition == c.name).unwrap();
+        assert_eq!(best_step, result.best_step.to_string(), "{row}");
+        assert_eq!(steps, result.steps.to_string(), "{row}");
+    }
+    assert!(!report.contains("value(s)"), "{report}");
+    assert!(!report.contains("Welch's t-test between conditions (best MSE per run)"), "{report}");
+    assert!(report.contains("No Welch's t-test between conditions: every condition has one run"));
 }
 
 #[test]

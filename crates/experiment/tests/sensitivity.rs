@@ -98,6 +98,9 @@ used_steps = 120
     let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
     assert!(md.contains("Sensitivity to the Adam learning rate"), "{md}");
     assert!(md.contains("Which of the thesis's findings hold at which rate"));
+    // two runs per condition: the best steps are means, and say so
+    assert!(md.contains(", step ") && md.contains(" (mean of 2)"), "{md}");
+    assert!(md.contains("Welch's t-test between conditions (best MSE per run)"), "{md}");
     assert!(dir.path().join("plots/sensitivity-best-mse.png").exists());
     assert!(dir.path().join("plots/sensitivity-best-step.svg").exists());
     // one rate only: no sensitivity rows

@@ -270,6 +270,19 @@ pub fn fmt_mean_std(m: &MeanStd, decimals: usize) -> String {
     }
 }
 
+/// A count per run (a training step, a number of steps) over `n` runs: the integer itself for
+/// one run ("28"), the mean with what it is a mean of for several ("12.3 (mean of 3)"), "—"
+/// for none (or a NaN mean).
+pub fn fmt_count_mean(mean: f64, n: usize) -> String {
+    if mean.is_nan() || n == 0 {
+        "—".into()
+    } else if n == 1 {
+        fmt_num(mean, 0)
+    } else {
+        format!("{} (mean of {n})", fmt_num(mean, 1))
+    }
+}
+
 /// A p-value: 3 significant digits, or "< 1e-6".
 pub fn fmt_p(p: f64) -> String {
     if p.is_nan() {
@@ -595,6 +608,17 @@ mod tests {
         assert_eq!(fmt_mean_std(&one, 0), "5 (n = 1)");
         assert_eq!(fmt_p(0.0042), "0.0042");
         assert_eq!(fmt_p(1e-9), "< 1e-6");
+    }
+
+    /// A step count of one run printed as "28.0", or a mean over runs printed without saying
+    /// so, read as a fractional step.
+    #[test]
+    fn regression_counts_are_integers_or_say_what_they_are_a_mean_of() {
+        assert_eq!(fmt_count_mean(28.0, 1), "28");
+        assert_eq!(fmt_count_mean(12.333, 3), "12.3 (mean of 3)");
+        assert_eq!(fmt_count_mean(12.0, 3), "12.0 (mean of 3)");
+        assert_eq!(fmt_count_mean(f64::NAN, 0), "—");
+        assert_eq!(fmt_count_mean(f64::NAN, 2), "—");
     }
 
     #[test]

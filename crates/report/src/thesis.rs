@@ -252,6 +252,14 @@ fn mean(v: &[f64]) -> f64 {
 }
 
 fn welch_text(a: &[f64], b: &[f64]) -> String {
+    if a.len() < 2 || b.len() < 2 {
+        let runs = |n: usize| if n == 1 { "1 run".to_string() } else { format!("{n} runs") };
+        return format!(
+            "no Welch test: {} and {} (it needs at least 2 each)",
+            runs(a.len()),
+            runs(b.len())
+        );
+    }
     match welch_t_test(a, b) {
         Ok(w) => format!("Welch p = {} (n = {}, {})", fmt_p(w.p_two_sided), w.n_a, w.n_b),
         Err(e) => format!("no Welch test: {e}"),
@@ -393,7 +401,8 @@ fn angle_fast_then_degrades(input: &FindingsInput) -> Finding {
         measured: format!(
             "best {} px² at median step {}; last {} px² (×{} of best)",
             fmt_num(mb, 1),
-            fmt_num(med, 1),
+            // a median of whole steps is whole or halfway between two
+            fmt_num(med, usize::from(med.fract() != 0.0)),
             fmt_num(ml, 1),
             fmt_num(ml / mb, 2)
         ),
@@ -507,6 +516,50 @@ mod tests {
         for x in &f {
             assert_eq!(x.verdict, Verdict::DoesNotHold, "{}: {}", x.claim, x.measured);
         }
+    }
+
+    /// With one run per condition the findings said "no Welch test: sample a has 1 value(s);
+    /// at least 2 are needed" and "median step 2.0".
+    #[test]
+    fn regression_one_run_per_condition_reads_as_runs_and_whole_steps() {
+        let one = |c: Option<ConditionCurves>| {
+            c.map(|mut c| {
+                c.mse_per_step.truncate(1);
+                c
+            })
+        };
+        let t = thesis_like();
+        let i = FindingsInput {
+            rebasics_input: one(t.rebasics_input),
+            rebasics_angle: one(t.rebasics_angle),
+            rebasics_both: one(t.rebasics_both),
+            esn_both: one(t.esn_both),
+            esn_theta_both: one(t.esn_theta_both),
+        };
+        let f = check_findings(&i);
+        for x in &f {
+            assert!(!x.measured.contains("value(s)"), "{}", x.measured);
+        }
+        assert!(
+            f[0].measured.ends_with("no Welch test: 1 run and 1 run (it needs at least 2 each)"),
+            "{}",
+            f[0].measured
+        );
+        assert!(f[2].measured.contains("at median step 2;"), "{}", f[2].measured);
+        assert_eq!(
+            welch_text(&[1.0], &[1.0, 2.0, 3.0]),
+            "no Welch test: 1 run and 3 runs (it needs at least 2 each)"
+        );
+        // best at steps 1 and 2: the median lies halfway, and says so
+        let halfway = FindingsInput {
+            rebasics_angle: curves(
+                "angle",
+                &[&[4000.0, 3000.0, 3500.0], &[4000.0, 3900.0, 3000.0]],
+            ),
+            ..Default::default()
+        };
+        let m = &check_findings(&halfway)[2].measured;
+        assert!(m.contains("at median step 1.5;"), "{m}");
     }
 
     #[test]

@@ -221,6 +221,43 @@ pub fn execute(
     Ok(summary)
 }
 
+/// The per-condition table of the closing summary. `steps` (step 0 included) and `best` (the
+/// best step) are whole numbers for a condition with one run; with several they are means
+/// over the runs, printed with one decimal and said so under the table.
+fn condition_table(summary: &Summary) -> Vec<String> {
+    let mut lines = vec![format!(
+        "{:<22} {:>5} {:>5} {:>12} {:>10} {:>12} {:>8}",
+        "condition", "steps", "best", "best MSE px²", "RMSE cm", "MLP-only px²", "vs MLP"
+    )];
+    let count = |mean: f64, runs: usize| {
+        if runs == 1 { format!("{mean:.0}") } else { format!("{mean:.1}") }
+    };
+    for c in &summary.conditions {
+        let std = if c.best_mse_std_px2.is_finite() {
+            format!("±{:.0}", c.best_mse_std_px2)
+        } else {
+            String::new()
+        };
+        lines.push(format!(
+            "{:<22} {:>5} {:>5} {:>12} {:>10.2} {:>12.0} {:>7.0}%",
+            c.name,
+            count(c.steps, c.runs),
+            count(c.best_step, c.runs),
+            format!("{:.0}{std}", c.best_mse_px2),
+            c.best_rmse_cm.mean,
+            c.mlp_only_mse_px2,
+            100.0 * c.best_mse_px2 / c.mlp_only_mse_px2
+        ));
+    }
+    let runs: std::collections::BTreeSet<usize> =
+        summary.conditions.iter().map(|c| c.runs).filter(|&n| n != 1).collect();
+    if !runs.is_empty() {
+        let n: Vec<String> = runs.iter().map(usize::to_string).collect();
+        lines.push(format!("steps, best: mean of n = {} runs per condition", n.join(", ")));
+    }
+    lines
+}
+
 /// Prints the closing summary table.
 pub fn print_summary(
     summary: &Summary,
@@ -230,26 +267,8 @@ pub fn print_summary(
     if out.json {
         return out.json(summary);
     }
-    out.text(format!(
-        "{:<22} {:>5} {:>5} {:>12} {:>10} {:>12} {:>8}",
-        "condition", "steps", "best", "best MSE px²", "RMSE cm", "MLP-only px²", "vs MLP"
-    ));
-    for c in &summary.conditions {
-        let std = if c.best_mse_std_px2.is_finite() {
-            format!("±{:.0}", c.best_mse_std_px2)
-        } else {
-            String::new()
-        };
-        out.text(format!(
-            "{:<22} {:>5.1} {:>5.1} {:>12} {:>10.2} {:>12.0} {:>7.0}%",
-            c.name,
-            c.steps,
-            c.best_step,
-            format!("{:.0}{std}", c.best_mse_px2),
-            c.best_rmse_cm.mean,
-            c.mlp_only_mse_px2,
-            100.0 * c.best_mse_px2 / c.mlp_only_mse_px2
-        ));
+    for line in condition_table(summary) {
+        out.text(line);
     }
     if !summary.sensitivity.is_empty() {
         out.text(format!(
@@ -283,4 +302,80 @@ pub fn run(args: Args, out: &Output) -> anyhow::Result<()> {
     let out_dir = args.out.unwrap_or_else(|| PathBuf::from("results").join(&cfg.name));
     let summary = execute(&cfg, out_dir.clone(), &args.common, out)?;
     print_summary(&summary, &out_dir, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use purkinje_analysis::metrics::MeanStd;
+    use purkinje_experiment::summary::{ConditionSummary, Summary};
+
+    use super::condition_table;
+
+    fn condition(name: &str, runs: usize, steps: f64, best_step: f64) -> ConditionSummary {
+        let best = MeanStd { mean: 40.0, std: if runs > 1 { 2.0 } else { f64::NAN }, n: runs };
+        ConditionSummary {
+            name: name.into(),
+            reservoir: "reBASICS".into(),
+            paths: "input".into(),
+            best_mse_px2: 1600.0,
+            best_mse_std_px2: best.std,
+            best_step,
+            best_rmse_px: best,
+            best_rmse_cm: best,
+            steps,
+            mlp_only_mse_px2: 3200.0,
+            mse_per_step: Vec::new(),
+            stops: vec!["step cap".into(); runs],
+            lead_ticks: vec![0; runs],
+            runs,
+            max_correction_px: 0.0,
+            max_correction_pct: 0.0,
+            max_clamped_ticks: 0,
+            bound_px_ticks: 0,
+            bound_pct_ticks: 0,
+        }
+    }
+
+    fn summary(conditions: Vec<ConditionSummary>) -> Summary {
+        Summary {
+            name: "t".into(),
+            robot: "simulated arm".into(),
+            best_condition: conditions[0].name.clone(),
+            mlp_only_mse_px2: 3200.0,
+            best_mse_px2: 1600.0,
+            best_step: 6,
+            steps: 7,
+            rmse_cm: 3.5,
+            conditions,
+            degree_of_correlation: Default::default(),
+            noise_floor_mse_px2: 80.0,
+            mlp_only_repeats_mse_px2: Vec::new(),
+            tests: Vec::new(),
+            sensitivity: Vec::new(),
+            seconds: 1.0,
+        }
+    }
+
+    /// One run's step counts printed as "7.0" and "6.0": they are whole numbers.
+    #[test]
+    fn regression_one_run_prints_whole_step_counts() {
+        let lines = condition_table(&summary(vec![condition("thesis", 1, 7.0, 6.0)]));
+        assert_eq!(lines.len(), 2, "{lines:#?}");
+        let cells: Vec<&str> = lines[1].split_whitespace().collect();
+        assert_eq!(&cells[..4], ["thesis", "7", "6", "1600"], "{}", lines[1]);
+        assert!(!lines[1].contains(".0 "), "{}", lines[1]);
+    }
+
+    /// Means over runs say that they are means, and of how many runs.
+    #[test]
+    fn several_runs_print_means_and_say_so() {
+        let lines = condition_table(&summary(vec![
+            condition("a", 3, 7.0, 16.0 / 3.0),
+            condition("b", 3, 9.5, 4.0),
+        ]));
+        assert_eq!(lines.len(), 4, "{lines:#?}");
+        let a: Vec<&str> = lines[1].split_whitespace().collect();
+        assert_eq!(&a[..4], ["a", "7.0", "5.3", "1600±2"], "{}", lines[1]);
+        assert_eq!(lines[3], "steps, best: mean of n = 3 runs per condition");
+    }
 }
