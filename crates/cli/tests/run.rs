@@ -54,7 +54,8 @@ fn run_small(dir: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
-/// Every file under `dir` (relative path, bytes), except summary.json (holds wall-clock seconds).
+/// Every file under `dir` (relative path, bytes), sorted by path; summary.json without its
+/// `seconds` (the command's wall-clock time, the one value that may differ between two runs).
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut out = vec![];
     let mut stack = vec![dir.to_path_buf()];
@@ -65,14 +66,33 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
                 stack.push(p);
             } else {
                 let rel = p.strip_prefix(dir).unwrap().display().to_string();
-                if rel != "summary.json" {
-                    out.push((rel, std::fs::read(&p).unwrap()));
+                let mut bytes = std::fs::read(&p).unwrap();
+                if rel == "summary.json" {
+                    let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+                    assert!(v["seconds"].is_number(), "summary.json lacks seconds");
+                    v.as_object_mut().unwrap().remove("seconds");
+                    bytes = serde_json::to_vec(&v).unwrap();
                 }
+                out.push((rel, bytes));
             }
         }
     }
     out.sort();
     out
+}
+
+/// Asserts that two results directories hold the same files, byte for byte.
+fn assert_same_files(a: &Path, b: &Path, what: &str) {
+    let (fa, fb) = (files(a), files(b));
+    let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&fa), names(&fb), "{what}: not the same files");
+    for ((name, ba), (_, bb)) in fa.iter().zip(&fb) {
+        assert!(ba == bb, "{what}: {name} differs");
+    }
+    // what is compared: the results, the report and its plots
+    for name in ["summary.json", "report.md", "runs/thesis/run-0/steps.csv"] {
+        assert!(fa.iter().any(|(n, _)| n == name), "{what}: no {name} to compare");
+    }
 }
 
 #[test]
@@ -137,18 +157,25 @@ fn run_writes_summary_and_refuses_an_existing_dir_and_is_thread_count_independen
     assert!(err.contains("--resume") && err.contains("--force"), "{err}");
 
     // --resume of a finished directory gives the same files
+    let before = dir.path().join("before-resume");
+    copy_dir(&a, &before);
     let o = run_small(dir.path(), &a, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_files(&before, &a, "--resume of a finished run");
 
     // the same seeds with 2 threads: bit-identical files
     let b = dir.path().join("b");
     let o = run_small(dir.path(), &b, &["--threads", "2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (fa, fb) = (files(&a), files(&b));
-    assert_eq!(fa.len(), fb.len());
-    for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
-        assert_eq!(na, nb);
-        assert!(ba == bb, "{na} differs between 1 and 2 threads");
+    assert_same_files(&a, &b, "1 and 2 threads");
+}
+
+/// Copies the files of `from` into `to` (created).
+fn copy_dir(from: &Path, to: &Path) {
+    for (rel, _) in files(from) {
+        let (src, dst) = (from.join(&rel), to.join(&rel));
+        std::fs::create_dir_all(dst.parent().unwrap()).unwrap();
+        std::fs::copy(&src, &dst).unwrap();
     }
 }
 
@@ -169,12 +196,7 @@ fn killed_run_resumes_to_identical_results() {
     assert_eq!(state["step"].as_u64(), Some(2));
     let o = run_small(dir.path(), &cut, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (fa, fb) = (files(&full), files(&cut));
-    assert_eq!(fa.len(), fb.len());
-    for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
-        assert_eq!(na, nb);
-        assert!(ba == bb, "{na} differs after resume");
-    }
+    assert_same_files(&full, &cut, "a killed run resumed");
 }
 
 #[test]
