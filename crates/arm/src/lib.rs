@@ -14,7 +14,7 @@
 //! `purkinje-sysid` crate); J1–J3 are calibrated to the summary numbers of the thesis and
 //! Affetto's public code.
 //!
-//! - [`file`]: arm description files (`ARM.toml`), complete and checked, with provenance.
+//! - [`mod@file`]: arm description files (`ARM.toml`), complete and checked, with provenance.
 //! - [`params`]: every parameter, with units and defaults ([`SimArmParams`]).
 //! - [`sim`]: the plant and the [`Robot`](purkinje_core::Robot) implementation.
 //! - [`sensor`]: the 100 Hz sensory stream and the host's moving-average filter.

@@ -10,7 +10,8 @@
 //! cb = clip(stiffness − u, 0, 600) kPa    (antagonist valve)
 //! ```
 //!
-//! The simulator runs it inside [`crate::SimArm::step`]; the Affetto driver reuses it host-side.
+//! The simulator runs it inside [`crate::SimArm`]'s [`Robot::step`](purkinje_core::Robot::step);
+//! the Affetto driver reuses it host-side.
 
 use purkinje_core::{Joints, N_JOINTS};
 use serde::{Deserialize, Serialize};
