@@ -3,9 +3,9 @@
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use purkinje_arm::SimArm;
-use purkinje_arm::workspace::Extent;
 use purkinje_control::babble::{BabbleConfig, BabbleMode, babble};
 use purkinje_control::dataset::Dataset;
+use purkinje_control::workspace::Extent;
 use purkinje_core::units::{CM_PER_PX, TICK_S};
 use purkinje_core::{HoldTiming, Matrix, N_JOINTS, Robot, hold_and_read};
 use purkinje_ik::{IkModel, Mapping, MlpConfig, constant_baseline_mse, static_reaching};
