@@ -181,7 +181,7 @@ impl From<&StepLog> for StepRow {
     }
 }
 
-/// `steps.csv` of a run: one row per step (header from [`StepRow`]'s fields).
+/// `steps.csv` of a run: one row per step (header from `StepRow`'s fields).
 pub fn steps_csv(log: &[StepLog]) -> Result<Vec<u8>, csv::Error> {
     let mut w =
         csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(vec![]);

@@ -1,5 +1,5 @@
 //! The target movement y_d(t): 600 × 2 pixels (§4.6: five loops of 120 points), recorded on
-//! a robot from the joint sines ([`record`]), saved and reloaded as CSV (`x_px,y_px`) or
+//! a robot from the joint sines (`record`), saved and reloaded as CSV (`x_px,y_px`) or
 //! `.npy` (600 × 2).
 
 use std::path::Path;
