@@ -10,7 +10,11 @@
 //!   from its last completed training step.
 //! - [`summary`]: per-condition aggregates, `summary.json` (with `"sensitivity"`, the thesis's
 //!   findings per Adam rate, when the thesis's conditions ran at several rates).
-//! - [`report`]: `report.md` / `report.html` with the thesis's numbers beside this run's.
+//! - [`findings`]: the verdicts on the thesis's four findings, by fixed rules
+//!   ([`findings::check_findings`]).
+//! - [`files`]: one run's files (the step folders, `steps.csv`), written and read in one place.
+//! - [`report`]: `report.md` / `report.html` with the thesis's numbers beside this run's
+//!   (rendered with `purkinje-report`).
 //!
 //! Results directory (`docs/ARCHITECTURE.md`, "Files on disk"):
 //!
@@ -23,6 +27,7 @@
 
 pub mod config;
 pub mod files;
+pub mod findings;
 pub mod report;
 pub mod runner;
 pub mod summary;

@@ -11,11 +11,12 @@ use purkinje_core::N_JOINTS;
 use purkinje_core::units::TICK_HZ;
 use purkinje_report::doc::{fmt_count_mean, fmt_mean_std, fmt_num, fmt_p};
 use purkinje_report::{
-    ConditionCurves, Figure, Report, ReportError, Table, Thesis, VsTable, check_findings, figures,
+    ConditionCurves, Figure, Report, ReportError, Table, Thesis, VsTable, figures,
 };
 
 use crate::config::THESIS_CONDITIONS;
 use crate::files::{self, SavedStep};
+use crate::findings::check_findings;
 use crate::runner::ExperimentOutput;
 use crate::summary::{
     ConditionSummary, Summary, curves_for, findings_input, main_thesis_group, thesis_groups,
@@ -374,11 +375,11 @@ fn sensitivity_section(r: &mut Report, s: &Summary) {
     }
     sec.table(t);
     let mut head = vec!["Adam rate".to_string()];
-    head.extend(purkinje_report::thesis::FINDING_KEYS.iter().map(|k| k.replace('_', " ")));
+    head.extend(crate::findings::FINDING_KEYS.iter().map(|k| k.replace('_', " ")));
     let mut t = Table::new("Which of the thesis's findings hold at which rate", head);
     for row in &s.sensitivity {
         let mut cells = vec![format!("{:e}", row.learning_rate)];
-        for k in purkinje_report::thesis::FINDING_KEYS {
+        for k in crate::findings::FINDING_KEYS {
             cells.push(row.findings.get(k).cloned().unwrap_or_default());
         }
         t.push_row(cells);

@@ -12,7 +12,9 @@ use purkinje_core::units::CM_PER_PX;
 use serde::{Deserialize, Serialize};
 
 use purkinje_control::cerebellum::{AngleReference, Lead, Learner, LoopConfig};
-use purkinje_report::{ConditionCurves, FindingsInput, check_findings};
+use purkinje_report::ConditionCurves;
+
+use crate::findings::{FindingsInput, check_findings};
 
 use crate::config::{ExperimentConfig, ReservoirChoice, THESIS_CONDITIONS};
 use crate::runner::{ExperimentOutput, RunResult};

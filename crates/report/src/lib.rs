@@ -25,9 +25,9 @@
 //!   relatively), both written atomically.
 //! - [`figures`]: the thesis's figures (Fig. 3.3/3.4, 4.10, 5.5–5.7, 5.11/5.12, 5.14/5.15, 5.18,
 //!   5.20) from plain run data, one function each, returning a [`doc::Figure`] for the report.
-//! - [`thesis`]: the thesis's reported numbers with their sections ([`thesis::facts`]) and
-//!   [`thesis::check_findings`], which states from this run's MSE curves whether the thesis's
-//!   four findings hold, by fixed rules.
+//! - [`thesis`]: the thesis's reported numbers with their sections ([`thesis::facts`]) and the
+//!   MSE curves of a condition ([`thesis::ConditionCurves`]). This crate renders; the verdicts
+//!   on the thesis's findings are `purkinje_experiment::findings`.
 //!
 //! ```
 //! use purkinje_report::doc::Figure;
@@ -64,4 +64,4 @@ pub mod thesis;
 
 pub use doc::{Block, Figure, Report, ReportError, Section, Table, Thesis, VsRow, VsTable};
 pub use plot::{PlotError, PlotFiles, PlotSize};
-pub use thesis::{ConditionCurves, FINDING_KEYS, Finding, FindingsInput, Verdict, check_findings};
+pub use thesis::ConditionCurves;

@@ -274,10 +274,10 @@ pub fn print_summary(
         out.text(format!(
             "{:<9} {}",
             "Adam rate",
-            purkinje_report::FINDING_KEYS.map(|k| format!("{k:<26}")).join(" ")
+            purkinje_experiment::findings::FINDING_KEYS.map(|k| format!("{k:<26}")).join(" ")
         ));
         for row in &summary.sensitivity {
-            let verdicts: Vec<String> = purkinje_report::FINDING_KEYS
+            let verdicts: Vec<String> = purkinje_experiment::findings::FINDING_KEYS
                 .iter()
                 .map(|k| format!("{:<26}", row.findings.get(*k).map_or("", String::as_str)))
                 .collect();
