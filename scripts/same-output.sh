@@ -61,39 +61,9 @@ max_steps = 3
 timing = { settle_ticks = 30, rest_ticks = 30 }
 TOML
 
-cat >"$work/small.toml" <<'TOML'
-name = "same-output"
-noise_floor_repeats = 1
-mlp_only_repeats = 1
-runs = 2
-[babble]
-points = 120
-[reservoirs.rebasics]
-modules = 12
-neurons = 30
-[reservoirs.esn]
-modules = 4
-neurons = 40
-[[conditions]]
-name = "thesis"
-reservoir = "rebasics"
-[conditions.loop]
-units = "raw"
-init = "glorot_uniform"
-bias = true
-adam = { learning_rate = 1e-3, epsilon = 1e-7, epsilon_hat = true }
-max_steps = 3
-timing = { settle_ticks = 30, rest_ticks = 30 }
-[[conditions]]
-name = "recommended"
-reservoir = "rebasics"
-[conditions.loop]
-paths = "input"
-auto_lead = true
-kappa = 0.5
-max_steps = 3
-bound_input_correction = true
-timing = { settle_ticks = 30, rest_ticks = 30 }
+# every learner, path, schedule and reservoir kind: the main job's two conditions and six more
+sed 's/^name = "same-output-main"/name = "same-output"/' "$work/main.toml" >"$work/small.toml"
+cat >>"$work/small.toml" <<'TOML'
 [[conditions]]
 name = "sequential-esn"
 reservoir = "esn"
@@ -101,6 +71,7 @@ reservoir = "esn"
 schedule = "sequential"
 switch_patience = 1
 lead_ticks = 3
+bound_input_correction = true
 max_steps = 4
 timing = { settle_ticks = 30, rest_ticks = 30 }
 [[conditions]]
@@ -147,6 +118,9 @@ auto_lead = true
 ilc_sigma_ticks = 1.5
 max_steps = 3
 timing = { settle_ticks = 30, rest_ticks = 30 }
+[reservoirs.esn]
+modules = 4
+neurons = 40
 TOML
 
 for side in base new; do
