@@ -7,7 +7,8 @@
 //!   typed [`ConfigError`] per rule.
 //! - [`module`]: one Simple-ESN module, eq. 2.1
 //!   `x(t) = (1 − α) x(t−1) + α tanh(W_in [1; u(t)] + W x(t−1))`, W rescaled to spectral
-//!   radius g by an exact eigenvalue solve ([`eigen`]).
+//!   radius g by an exact eigenvalue solve ([`eigen`]; for large N the spectral radius alone
+//!   by Arnoldi, [`krylov`]).
 //! - [`esn`]: the [`EsnEnsemble`] (M modules driven by the normalised trajectory, 8 warm-up
 //!   steps discarded) and [`InputScaling`].
 //! - [`rebasics`]: [`Rebasics`] — pulse-driven modules redrawn until their readout varies,
@@ -29,6 +30,7 @@ pub mod config;
 pub mod eigen;
 pub mod error;
 pub mod esn;
+pub mod krylov;
 pub mod module;
 pub mod rebasics;
 
