@@ -88,6 +88,50 @@ fn check_module(n: usize, p: f64, g: f64, alpha: f64) -> Result<(), ConfigError>
     Ok(())
 }
 
+/// The floating-point type a reservoir runs in (`dtype = "f32" | "f64"`, like ReservoirPy's
+/// `dtype`; default f64, as the thesis). In f32 the ESN ensemble's weights are stored and its
+/// update (eq. 2.1) computed in single precision — half the bytes read per step — and its
+/// readouts are handed on as f64. ρ(W) is always solved in f64 on the f64 draw, and W is
+/// rescaled in f64 before it is rounded to f32.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Dtype {
+    /// Single precision.
+    F32,
+    /// Double precision (the default).
+    #[default]
+    F64,
+}
+
+impl Dtype {
+    /// The value as written in configs (`"f32"` or `"f64"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::F32 => "f32",
+            Self::F64 => "f64",
+        }
+    }
+}
+
+impl std::str::FromStr for Dtype {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "f32" => Ok(Self::F32),
+            "f64" => Ok(Self::F64),
+            other => Err(format!("dtype = \"{other}\": must be \"f32\" or \"f64\"")),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Dtype {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// The ESN ensemble (Table 3.1, left column): M leaky Simple-ESN modules driven continually by
 /// the (normalised) desired trajectory, one readout unit each.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -109,6 +153,9 @@ pub struct EsnEnsembleConfig {
     pub inputs: usize,
     /// Zero-input warm-up steps run first and discarded (default 8).
     pub warmup_steps: usize,
+    /// The floating-point type the modules run in (default f64; see [`Dtype`]). f32 runs
+    /// about twice as fast (half the bytes of weights read per step).
+    pub dtype: Dtype,
 }
 
 impl Default for EsnEnsembleConfig {
@@ -121,6 +168,7 @@ impl Default for EsnEnsembleConfig {
             connectivity: 1.0,
             inputs: 2,
             warmup_steps: 8,
+            dtype: Dtype::F64,
         }
     }
 }
@@ -168,14 +216,21 @@ pub struct RebasicsConfig {
     /// Candidates drawn per module before giving up with an error (default 10 000; about 1
     /// candidate in 75 passes at the defaults).
     pub max_attempts: u32,
-    /// Early rejection: once a candidate's state changes by at most this much (max-abs over
-    /// neurons, against one or two steps before) after the pulse, it has settled on a fixed
-    /// point (or a 2-cycle) and the rest of its run is filled in instead of simulated.
-    /// Default 1e-9: on 400 sampled thesis candidates it gave the same accept/reject decision
-    /// as the full run for every one, 26 % faster per candidate (BENCHMARKS.md); a filled-in
-    /// readout differs from the simulated one by about the tolerance. 0 = only an exact,
-    /// bit-identical fixed point (changes no result).
+    /// Fill-in of a settled run: once a candidate's state changes by at most this much
+    /// (max-abs over neurons, against one or two steps before) after the pulse, it has
+    /// settled on a fixed point (or a 2-cycle) and the rest of its run is filled in instead
+    /// of simulated. Default 0: only an exact, bit-identical fixed point or 2-cycle, which
+    /// changes no result. A positive value is approximate (a filled-in readout differs from
+    /// the simulated one by about the tolerance, accepted modules included); it was the
+    /// default (1e-9) before issue 12's [`RebasicsConfig::early_reject`] made it unnecessary.
     pub settle_tolerance: f64,
+    /// Early rejection (default on): stop simulating a candidate as soon as its rejection
+    /// is certain — once it converges geometrically and the std over the used window, with
+    /// every step still to come anywhere within the convergence bound, cannot reach half of
+    /// `min_std` (see [`crate::rebasics`] for the rule and how it was checked). Accepted
+    /// candidates always run to the end, so an accepted module's readout is the full
+    /// simulation's, bit for bit. Off = simulate every candidate to the end.
+    pub early_reject: bool,
 }
 
 impl Default for RebasicsConfig {
@@ -192,7 +247,8 @@ impl Default for RebasicsConfig {
             used_steps: 600,
             min_std: 0.05,
             max_attempts: 10_000,
-            settle_tolerance: 1e-9,
+            settle_tolerance: 0.0,
+            early_reject: true,
         }
     }
 }
@@ -444,5 +500,21 @@ mod tests {
             serde_json::from_str(&serde_json::to_string(&ReservoirConfig::default()).unwrap())
                 .unwrap();
         assert_eq!(back, ReservoirConfig::default());
+    }
+
+    #[test]
+    fn dtype_defaults_to_f64_parses_f32_and_names_key_and_values_when_bad() {
+        let c: EsnEnsembleConfig = serde_json::from_str(r#"{"modules":3}"#).unwrap();
+        assert_eq!(c.dtype, Dtype::F64, "old configs without dtype load as f64");
+        let c: ReservoirConfig = serde_json::from_str(r#"{"kind":"esn","dtype":"f32"}"#).unwrap();
+        assert!(matches!(c, ReservoirConfig::Esn(EsnEnsembleConfig { dtype: Dtype::F32, .. })));
+        let err = serde_json::from_str::<EsnEnsembleConfig>(r#"{"dtype":"f16"}"#).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.contains("dtype") && msg.contains("\"f32\"") && msg.contains("\"f64\""),
+            "{msg}"
+        );
+        assert_eq!(serde_json::to_string(&Dtype::F32).unwrap(), r#""f32""#);
+        assert_eq!("f64".parse::<Dtype>().unwrap(), Dtype::F64);
     }
 }

@@ -1,5 +1,9 @@
 //! The ESN ensemble (thesis Table 3.1, left column): M Simple-ESN modules driven by the same
 //! input, one readout unit each, and the [`InputScaling`] that maps raw inputs to (−1, 1).
+//!
+//! With `dtype = "f32"` ([`crate::Dtype`]) every module is drawn and rescaled in f64 as
+//! usual, then its weights are rounded to f32 and it runs eq. 2.1 in f32
+//! ([`EsnModule::into_f32`]); the features come back as f64.
 
 use std::path::{Path, PathBuf};
 
@@ -7,7 +11,7 @@ use purkinje_core::Matrix;
 use purkinje_core::seed::{derive_seed, rng};
 use rayon::prelude::*;
 
-use crate::config::EsnEnsembleConfig;
+use crate::config::{Dtype, EsnEnsembleConfig};
 use crate::error::ReservoirError;
 use crate::module::EsnModule;
 use crate::rebasics::{CACHE_FORMAT_VERSION, read_json};
@@ -82,6 +86,10 @@ impl EsnEnsemble {
                     config.leak,
                     known_radii.get(k).copied(),
                 )
+                .map(|m| match config.dtype {
+                    Dtype::F32 => m.into_f32(),
+                    Dtype::F64 => m,
+                })
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self { config: config.clone(), seed, modules })
@@ -353,6 +361,23 @@ mod tests {
             m.run_readout(58, |t| if t < 8 { vec![0.0, 0.0] } else { input.row(t - 8).to_vec() });
         assert_eq!(f.get(0, 0).to_bits(), full[8].to_bits());
         assert_eq!(f.get(49, 0).to_bits(), full[57].to_bits());
+    }
+
+    #[test]
+    fn f32_ensemble_tracks_f64_and_is_thread_independent() {
+        let c64 = small();
+        let c32 = EsnEnsembleConfig { dtype: Dtype::F32, ..small() };
+        let input = sine_input(200);
+        let f64_ = EsnEnsemble::build(&c64, 3).unwrap().features(&input).unwrap();
+        let e32 = EsnEnsemble::build(&c32, 3).unwrap();
+        assert!(e32.modules.iter().all(|m| m.single.is_some() && m.w_t.is_empty()));
+        let f32_ = e32.features(&input).unwrap();
+        let worst = f64_.data.iter().zip(&f32_.data).map(|(a, b)| (a - b).abs());
+        assert!(worst.fold(0.0, f64::max) < 1e-3, "f32 drifts from f64");
+        assert_ne!(f64_, f32_, "f32 computes in f32");
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let again = one.install(|| EsnEnsemble::build(&c32, 3).unwrap().features(&input).unwrap());
+        assert_eq!(again, f32_);
     }
 
     #[test]

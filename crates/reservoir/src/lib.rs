@@ -35,7 +35,7 @@ pub mod module;
 pub mod rebasics;
 
 pub use config::{
-    ConfigError, EsnEnsembleConfig, KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig,
+    ConfigError, Dtype, EsnEnsembleConfig, KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig,
 };
 pub use error::ReservoirError;
 pub use esn::{EsnEnsemble, InputScaling};

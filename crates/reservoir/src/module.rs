@@ -35,6 +35,18 @@ pub struct EsnModule {
     pub readout: usize,
     /// The spectral radius of W as drawn, before rescaling.
     pub raw_radius: f64,
+    /// In single precision ([`EsnModule::into_f32`]): `w_t` and `w_in` rounded to f32, and
+    /// `w_t` and `w_in` then empty; `None` for an f64 module.
+    pub single: Option<SingleWeights>,
+}
+
+/// An f32 module's weights ([`EsnModule::into_f32`]), laid out as the f64 ones.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SingleWeights {
+    /// `w_t` rounded to f32 (transposed, rescaled).
+    pub w_t: Vec<f32>,
+    /// `w_in` rounded to f32.
+    pub w_in: Vec<f32>,
 }
 
 impl EsnModule {
@@ -113,7 +125,7 @@ impl EsnModule {
                 w_t[j * n + i] = w[i * n + j] * scale;
             }
         }
-        Ok(Self { neurons: n, inputs, leak, w_t, w_in, readout, raw_radius })
+        Ok(Self { neurons: n, inputs, leak, w_t, w_in, readout, raw_radius, single: None })
     }
 
     /// One step of eq. 2.1: `next = (1−α) x + α tanh(W_in [1; u] + W x)`.
@@ -137,9 +149,62 @@ impl EsnModule {
         }
     }
 
+    /// The same module in single precision: the (already rescaled) weights rounded to f32,
+    /// the f64 ones freed. [`EsnModule::run_readout`] then runs eq. 2.1 in f32.
+    pub fn into_f32(mut self) -> Self {
+        if self.single.is_none() {
+            let w_t = self.w_t.iter().map(|&v| v as f32).collect();
+            let w_in = self.w_in.iter().map(|&v| v as f32).collect();
+            self.single = Some(SingleWeights { w_t, w_in });
+            self.w_t = Vec::new();
+            self.w_in = Vec::new();
+        }
+        self
+    }
+
     /// Runs the module from x = 0 over `steps` inputs (`input(t)` gives u(t), D values) and
-    /// returns the readout unit's value at every step.
-    pub fn run_readout(&self, steps: usize, mut input: impl FnMut(usize) -> Vec<f64>) -> Vec<f64> {
+    /// returns the readout unit's value at every step (an f32 module computes in f32, its
+    /// inputs rounded to f32, and returns its readouts widened to f64).
+    pub fn run_readout(&self, steps: usize, input: impl FnMut(usize) -> Vec<f64>) -> Vec<f64> {
+        match &self.single {
+            Some(s) => self.run_readout_f32(s, steps, input),
+            None => self.run_readout_f64(steps, input),
+        }
+    }
+
+    fn run_readout_f32(
+        &self,
+        s: &SingleWeights,
+        steps: usize,
+        mut input: impl FnMut(usize) -> Vec<f64>,
+    ) -> Vec<f64> {
+        let n = self.neurons;
+        let stride = 1 + self.inputs;
+        let a = self.leak as f32;
+        let b = 1.0 - a;
+        let mut x = vec![0.0f32; n];
+        let mut pre = vec![0.0f32; n];
+        let mut out = Vec::with_capacity(steps);
+        for t in 0..steps {
+            let u: Vec<f32> = input(t).iter().map(|&v| v as f32).collect();
+            for (i, p) in pre.iter_mut().enumerate() {
+                let row = &s.w_in[i * stride..(i + 1) * stride];
+                let mut acc = row[0];
+                for (w, v) in row[1..].iter().zip(&u) {
+                    acc += w * v;
+                }
+                *p = acc;
+            }
+            matvec_t_acc(n, &s.w_t, &x, &mut pre);
+            for (xi, &p) in x.iter_mut().zip(pre.iter()) {
+                *xi = b * *xi + a * p.tanh();
+            }
+            out.push(f64::from(x[self.readout]));
+        }
+        out
+    }
+
+    fn run_readout_f64(&self, steps: usize, mut input: impl FnMut(usize) -> Vec<f64>) -> Vec<f64> {
         let n = self.neurons;
         let mut x = vec![0.0; n];
         let mut next = vec![0.0; n];
@@ -177,7 +242,10 @@ fn draw_recurrent(rng: &mut impl rand::Rng, neurons: usize, connectivity: f64) -
 /// columns at a time, `y_i ← y_i + W_ij x_j + W_i(j+1) x_(j+1) + …` in a fixed order (j
 /// ascending), so results depend on nothing but the data. Every column is streamed
 /// contiguously and y is read and written once per four columns.
-pub(crate) fn matvec_t_acc(n: usize, w_t: &[f64], x: &[f64], y: &mut [f64]) {
+pub(crate) fn matvec_t_acc<T>(n: usize, w_t: &[T], x: &[T], y: &mut [T])
+where
+    T: Copy + std::ops::Add<Output = T> + std::ops::Mul<Output = T> + std::ops::AddAssign,
+{
     let y = &mut y[..n];
     let quads = n / 4;
     for q in 0..quads {
@@ -223,6 +291,7 @@ mod tests {
             w_in: vec![0.2, 1.0, -0.1, 0.5, 0.0, -1.0],
             readout: 2,
             raw_radius: 1.0,
+            single: None,
         };
         let x = [0.5, -0.5, 1.0];
         let u = [2.0];

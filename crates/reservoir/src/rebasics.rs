@@ -14,6 +14,36 @@
 //!
 //! The features do not depend on the movement, so a built ensemble is cached on disk
 //! ([`Rebasics::build_cached`]).
+//!
+//! ## Early rejection (thesis flavour)
+//!
+//! About 1 candidate in 80 passes; the others mostly fall onto a fixed point after the pulse.
+//! Simulating those to step 707 only to compute a std far below the cut-off is most of the
+//! run's cost, so a candidate is rejected as soon as that is certain
+//! ([`RebasicsConfig::early_reject`], on by default). With `Δ(t) = max_i |x_i(t) − x_i(t−1)|`
+//! over the zero-input steps and the envelope `D_j = max Δ` over consecutive windows of
+//! K = 16 steps (`D_2` the latest), the run is taken to converge geometrically when
+//! `D_2 ≤ 10⁻²`, `D_2 < r D_1` and `D_1 < r D_0` with r = 0.8. Then every later state stays
+//! within
+//!
+//! ```text
+//! e = S · K · D_2 / (1 − q),   q = max(D_2 / D_1, D_1 / D_0),   S = 8
+//! ```
+//!
+//! of x(t) (S times the geometric tail `Σ_j K D_2 q^j`), so every later readout lies within
+//! e of `a = x_ro(t)`, and since the std is at most the RMS deviation from any constant,
+//!
+//! ```text
+//! std ≤ sqrt( (Σ_{s ∈ window, s ≤ t} (y(s) − a)² + R e²) / 600 ),   R = window steps after t.
+//! ```
+//!
+//! The candidate is rejected once this bound is below half of `min_std` (M = 0.5). The
+//! geometric tail is an assumption, not a proof (a run could approach a saddle and leave it),
+//! hence the safety factor S and the margin M: checked against the full simulation on 20,000
+//! candidates while choosing the rule (no bound exceeded, the largest later deviation 0.2 e)
+//! and on the candidates recorded in BENCHMARKS.md (issue 12; the same decision for every
+//! one). Accepted candidates always run to the end, so accepted modules — and the features —
+//! are the full simulation's bit for bit.
 
 use std::path::{Path, PathBuf};
 
@@ -30,7 +60,7 @@ use crate::error::ReservoirError;
 use crate::module::EsnModule;
 
 /// Bumped whenever the cached bytes or the semantics behind them change.
-pub const CACHE_FORMAT_VERSION: u32 = 1;
+pub const CACHE_FORMAT_VERSION: u32 = 2;
 
 /// Which reBASICS flavour to build.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -110,12 +140,16 @@ pub fn candidate_seed(master: u64, kind: &str, module: usize, attempt: u32) -> u
 /// How one candidate went.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
-    /// The readout over the used window (when simulated to the end or settled inside it).
+    /// The readout over the used window (when simulated to the end or settled inside it;
+    /// after an early rejection, the window's steps simulated so far).
     pub output: Vec<f64>,
-    /// The acceptance measure: std (thesis) or peak-to-peak (Kawai) over the used window.
+    /// The acceptance measure: std (thesis) or peak-to-peak (Kawai) over the used window;
+    /// after an early rejection, the upper bound on the std that decided it.
     pub measure: f64,
     /// Step at which the state stopped changing (point convergence), if it did.
     pub settled_at: Option<usize>,
+    /// Step at which early rejection decided (thesis flavour), if it did.
+    pub rejected_at: Option<usize>,
     /// Whether it passes the threshold.
     pub accepted: bool,
 }
@@ -127,16 +161,43 @@ pub fn std_dev(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n).sqrt()
 }
 
+/// Early rejection: the window of recent steps whose largest state change is one envelope
+/// value (`K` in the module docs).
+pub const EARLY_REJECT_WINDOW: usize = 16;
+/// Early rejection: each of the last two envelope values must be below this fraction of the
+/// one before (geometric convergence, `r` in the module docs).
+pub const EARLY_REJECT_DECAY: f64 = 0.8;
+/// Early rejection: the convergence bound is this many times the geometric tail (`S`).
+pub const EARLY_REJECT_SAFETY: f64 = 8.0;
+/// Early rejection: rejection is decided once the std's upper bound is below this fraction
+/// of `min_std` (`M`).
+pub const EARLY_REJECT_MARGIN: f64 = 0.5;
+/// Early rejection: the largest state change in the last window must be at most this
+/// (near a fixed point, where the linearisation that justifies the bound holds).
+pub const EARLY_REJECT_MAX_CHANGE: f64 = 1e-2;
+
 /// Draws candidate `rng` of the thesis flavour and runs it: the pulse, free running, and the
-/// readout over the used window. Once the state stops changing after the pulse, or repeats
-/// the state of two steps before (a 2-cycle, e.g. a last-bit flicker), by at most
-/// `settle_tolerance` (max-abs; 0 = bit-identical), the rest of the run is known and is
-/// filled in instead of simulated.
+/// readout over the used window.
+///
+/// Two shortcuts, neither of which changes an accepted module:
+/// - exact settling: once the state after the pulse repeats the state of one or two steps
+///   before (a fixed point or a 2-cycle) to within `settle_tolerance` (max-abs; 0, the
+///   default, = bit-identical), the rest of the run is known and is filled in;
+/// - early rejection ([`RebasicsConfig::early_reject`], the rule in the module docs): once
+///   the run converges geometrically and the window's std cannot reach
+///   `EARLY_REJECT_MARGIN · min_std`, the candidate is rejected without simulating the rest;
+///   then `output` holds only the window's steps simulated so far, `measure` is the upper
+///   bound on the std and `rejected_at` the step of the decision.
 pub fn thesis_candidate(
     cfg: &RebasicsConfig,
     r: &mut impl rand::Rng,
 ) -> Result<Candidate, ReservoirError> {
     let m = EsnModule::draw(r, cfg.neurons, 1, cfg.connectivity, cfg.spectral_radius, cfg.leak)?;
+    Ok(run_thesis_candidate(cfg, &m))
+}
+
+/// Runs a drawn thesis candidate (see [`thesis_candidate`]).
+pub fn run_thesis_candidate(cfg: &RebasicsConfig, m: &EsnModule) -> Candidate {
     let n = cfg.neurons;
     let total = cfg.total_steps();
     let mut prev2 = vec![0.0; n]; // x(t−2)
@@ -150,16 +211,20 @@ pub fn thesis_candidate(
     let tol = cfg.settle_tolerance;
     let max_change =
         |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+    // change[t] = max-abs(x(t) − x(t−1)), kept from the first zero-input step on.
+    let mut change: Vec<f64> = Vec::with_capacity(total);
+    let k = EARLY_REJECT_WINDOW;
     for t in 0..total {
         let u: &[f64] = if t < cfg.pulse_steps { &pulse } else { &zero };
         m.step(&x, u, &mut pre, &mut next);
         if t >= cfg.discard_steps {
             output.push(next[m.readout]);
         }
+        let step_change = max_change(&next, &x);
         // Under zero input the map is fixed: x(t) = x(t−1) means a fixed point from t on;
         // x(t) = x(t−2) (with x(t−1) also zero-input) a 2-cycle. Either way the rest of the
         // run is known exactly (for tol = 0) and is filled in.
-        let period = if t >= cfg.pulse_steps && max_change(&next, &x) <= tol {
+        let period = if t >= cfg.pulse_steps && step_change <= tol {
             1
         } else if t > cfg.pulse_steps && max_change(&next, &prev2) <= tol {
             2
@@ -174,12 +239,60 @@ pub fn thesis_candidate(
             }
             break;
         }
+        if t >= cfg.pulse_steps {
+            change.push(step_change);
+            if cfg.early_reject
+                && change.len() >= 3 * k
+                && t + 1 < total
+                && let Some(bound) = early_reject_bound(cfg, &change, &output, next[m.readout], t)
+            {
+                return Candidate {
+                    output,
+                    measure: bound,
+                    settled_at: None,
+                    rejected_at: Some(t),
+                    accepted: false,
+                };
+            }
+        }
         std::mem::swap(&mut prev2, &mut x);
         std::mem::swap(&mut x, &mut next);
     }
     debug_assert_eq!(output.len(), cfg.used_steps);
     let measure = std_dev(&output);
-    Ok(Candidate { output, measure, settled_at, accepted: measure >= cfg.min_std })
+    Candidate { output, measure, settled_at, rejected_at: None, accepted: measure >= cfg.min_std }
+}
+
+/// The early-rejection test after step `t` (module docs): `Some(upper bound on the window's
+/// std)` when rejection is decided, else `None`. `change` holds the max-abs state changes of
+/// the zero-input steps so far, `known` the window's readouts so far, `a` the readout x(t).
+fn early_reject_bound(
+    cfg: &RebasicsConfig,
+    change: &[f64],
+    known: &[f64],
+    a: f64,
+    t: usize,
+) -> Option<f64> {
+    let k = EARLY_REJECT_WINDOW;
+    let len = change.len();
+    let envelope = |from: usize| change[from..from + k].iter().copied().fold(0.0, f64::max);
+    let d2 = envelope(len - k);
+    if d2.is_nan() || d2 > EARLY_REJECT_MAX_CHANGE {
+        return None;
+    }
+    let d1 = envelope(len - 2 * k);
+    let d0 = envelope(len - 3 * k);
+    if !(d2 < EARLY_REJECT_DECAY * d1 && d1 < EARLY_REJECT_DECAY * d0) {
+        return None;
+    }
+    let q = (d2 / d1).max(d1 / d0);
+    // Every later state within e of x(t) (max-abs), hence every later readout within e of a.
+    let e = EARLY_REJECT_SAFETY * k as f64 * d2 / (1.0 - q);
+    let remaining = (cfg.total_steps() - (t + 1).max(cfg.discard_steps)) as f64;
+    let known_sq: f64 = known.iter().map(|v| (v - a) * (v - a)).sum();
+    // std ≤ RMS deviation from any constant, here a.
+    let bound = ((known_sq + remaining * e * e) / cfg.used_steps as f64).sqrt();
+    (bound < EARLY_REJECT_MARGIN * cfg.min_std).then_some(bound)
 }
 
 /// Draws and runs a candidate of Kawai's flavour. Euler step `s` (0-based) integrates with
@@ -244,7 +357,13 @@ pub fn kawai_candidate(
     let (lo, hi) =
         output.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
     let measure = hi - lo;
-    Ok(Candidate { output, measure, settled_at: None, accepted: measure > cfg.min_peak_to_peak })
+    Ok(Candidate {
+        output,
+        measure,
+        settled_at: None,
+        rejected_at: None,
+        accepted: measure > cfg.min_peak_to_peak,
+    })
 }
 
 /// A built reBASICS ensemble: the used window of every module's readout, and how many
@@ -433,6 +552,7 @@ mod tests {
                 modules: 1,
                 spectral_radius: g,
                 settle_tolerance: 0.0,
+                early_reject: false,
                 ..Default::default()
             };
             let never = RebasicsConfig { settle_tolerance: -1.0, ..cfg.clone() };
@@ -447,10 +567,15 @@ mod tests {
     }
 
     #[test]
-    fn default_settle_tolerance_keeps_decisions_and_outputs_within_tolerance() {
-        // The default (1e-9) fills in a settled run: same accept decision as simulating every
-        // step, and a readout within a few tolerances of the simulated one.
-        let cfg = RebasicsConfig { modules: 1, ..Default::default() };
+    fn positive_settle_tolerance_keeps_decisions_and_outputs_within_tolerance() {
+        // The pre-issue-12 default (1e-9) fills in a settled run: same accept decision as
+        // simulating every step, and a readout within a few tolerances of the simulated one.
+        let cfg = RebasicsConfig {
+            modules: 1,
+            settle_tolerance: 1e-9,
+            early_reject: false,
+            ..Default::default()
+        };
         let never = RebasicsConfig { settle_tolerance: -1.0, ..cfg.clone() };
         let mut settled = 0;
         for a in 0..40 {
@@ -463,6 +588,36 @@ mod tests {
             settled += usize::from(fast.settled_at.is_some());
         }
         assert!(settled > 0, "no candidate settled: the shortcut is untested");
+    }
+
+    #[test]
+    fn early_rejection_changes_no_decision_and_no_accepted_output() {
+        // A small sample of the >= 10,000-candidate check in BENCHMARKS.md (issue 12): the
+        // same decision as the full run, and accepted candidates' readouts bit for bit.
+        let fast_cfg = RebasicsConfig { modules: 1, ..Default::default() };
+        let full_cfg = RebasicsConfig { early_reject: false, ..fast_cfg.clone() };
+        let (mut early, mut accepted) = (0, 0);
+        for a in 0..240 {
+            let s = candidate_seed(21, "rebasics", (a % 3) as usize, a);
+            let fast = thesis_candidate(&fast_cfg, &mut rng(s)).unwrap();
+            let full = thesis_candidate(&full_cfg, &mut rng(s)).unwrap();
+            assert_eq!(fast.accepted, full.accepted, "attempt {a}");
+            if let Some(t) = fast.rejected_at {
+                early += 1;
+                assert!(t < full_cfg.total_steps());
+                assert!(
+                    fast.measure >= full.measure,
+                    "bound {} < std {}",
+                    fast.measure,
+                    full.measure
+                );
+            } else {
+                assert_eq!(fast.output, full.output, "attempt {a}");
+            }
+            accepted += usize::from(full.accepted);
+        }
+        assert!(early > 150, "early rejection fired for only {early} of 240");
+        assert!(accepted > 0, "no accepted candidate in the sample");
     }
 
     #[test]
