@@ -44,6 +44,7 @@ def rebasics(candidates, seed=0):
     pulse = [np.array([5.0]) if t < 26 else np.array([0.0]) for t in range(708)]
     t_build = t_eig = t_run = 0.0
     accepted = 0
+    c0 = time.thread_time()
     for _ in range(candidates):
         t0 = time.perf_counter()
         w_in = rng.random((100, 2)) - 0.5
@@ -60,8 +61,10 @@ def rebasics(candidates, seed=0):
         t_build += t3 - t0
         t_eig += t2 - t1
         t_run += t4 - t3
+    cpu = time.thread_time() - c0
     return {
         "candidates": candidates,
+        "total_cpu_ms_per_candidate": 1e3 * cpu / candidates,
         "accepted": int(accepted),
         "build_ms_per_candidate": 1e3 * t_build / candidates,
         "eig_ms_per_candidate": 1e3 * t_eig / candidates,
@@ -75,17 +78,21 @@ def esn(modules, seed=1):
     inputs = [np.zeros(2)] * 8 + [
         np.array([np.sin(t / 30.0), np.cos(t / 45.0)]) * 0.9 for t in range(600)
     ]
-    t_build = t_run = 0.0
+    t_build = t_run = c_build = c_run = 0.0
     for _ in range(modules):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         w_in, w, readout = draw(rng, 1000, 2, 0.9)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.thread_time()
         run(w_in, w, readout, inputs, 0.5)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.thread_time()
         t_build += t1 - t0
         t_run += t2 - t1
+        c_build += c1 - c0
+        c_run += c2 - c1
     return {
         "modules": modules,
+        "build_cpu_s_per_module": c_build / modules,
+        "run_cpu_s_per_module": c_run / modules,
         "build_s_per_module": t_build / modules,
         "run_s_per_module": t_run / modules,
     }
