@@ -97,3 +97,28 @@ fn bad_input_file_names_the_line() {
     let err = run("x,y\n1,2\n3,NaN\n");
     assert!(err.contains("line 3") && err.contains("'y'"), "{err}");
 }
+
+#[test]
+fn dtype_f32_runs_the_esn_and_bad_values_name_the_allowed_ones() {
+    let out = purkinje()
+        .args(["--json", "reservoir", "inspect", "--kind", "esn", "--modules", "2"])
+        .args(["--neurons", "20", "--dtype", "f32"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["dtype"], "f32");
+    for (args, needle) in [
+        (&["--kind", "esn", "--dtype", "f16"][..], "\"f32\" or \"f64\""),
+        (&["--kind", "rebasics", "--dtype", "f32"][..], "--kind esn only"),
+    ] {
+        let out = purkinje()
+            .args(["reservoir", "inspect", "--modules", "2", "--neurons", "10"])
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+}

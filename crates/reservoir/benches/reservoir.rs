@@ -1,5 +1,6 @@
 //! Hot paths of the reservoirs: eigenvalue solves, a reBASICS candidate (build + run), running
-//! 100- and 1000-neuron modules, building a 1000-neuron module, and a memory-bandwidth probe
+//! 100- and 1000-neuron modules (f64 and f32), building a 1000-neuron module, Arnoldi's ρ of a
+//! 1000 × 1000 matrix, and a memory-bandwidth probe
 //! (streaming the 8 MB weight matrix as many times as a 608-step run reads it).
 
 #![allow(clippy::unwrap_used)]
@@ -10,6 +11,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use purkinje_core::seed::rng;
 use purkinje_reservoir::RebasicsConfig;
 use purkinje_reservoir::eigen::{eigenvalues_faer, eigenvalues_hqr};
+use purkinje_reservoir::krylov::arnoldi_radius;
 use purkinje_reservoir::module::EsnModule;
 use purkinje_reservoir::rebasics::{candidate_seed, thesis_candidate};
 use rand::RngExt as _;
@@ -35,6 +37,15 @@ fn rebasics(c: &mut Criterion) {
     let mut g = c.benchmark_group("rebasics");
     let cfg = RebasicsConfig::default();
     // Averaged over candidates: each iteration draws the next attempt's seed.
+    let full = RebasicsConfig { early_reject: false, ..cfg.clone() };
+    let mut a = 0u32;
+    g.bench_function("candidate_build_run_no_early_reject", |b| {
+        b.iter(|| {
+            a = a.wrapping_add(1);
+            thesis_candidate(&full, &mut rng(candidate_seed(0, "rebasics", 0, a)))
+                .map(|c| c.accepted)
+        })
+    });
     let mut a = 0u32;
     g.bench_function("candidate_build_run", |b| {
         b.iter(|| {
@@ -76,6 +87,16 @@ fn esn(c: &mut Criterion) {
             })
         })
     });
+    let m32 = m.clone().into_f32();
+    g.bench_function("run_module_608_steps_f32", |b| {
+        b.iter(|| {
+            m32.run_readout(608, |t| {
+                if t < 8 { vec![0.0, 0.0] } else { vec![(t as f64 / 30.0).sin(), 0.5] }
+            })
+        })
+    });
+    let a1000 = random(1000, 3);
+    g.bench_function("arnoldi_radius_1000", |b| b.iter(|| arnoldi_radius(1000, black_box(&a1000))));
     // Bandwidth bound: 608 full reads of the 8 MB weight matrix (sum, 4 accumulators).
     g.bench_function("stream_8mb_x608", |b| {
         b.iter(|| {

@@ -10,6 +10,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use purkinje_analysis::correlation::degree_of_correlation;
 use purkinje_core::seed::rng;
 use purkinje_reservoir::eigen::{eigenvalues_faer, eigenvalues_hqr};
 use purkinje_reservoir::module::EsnModule;
@@ -108,22 +109,42 @@ fn main() {
         let r = Rebasics::build(&RebasicsConfig::default(), 0).expect("rebasics");
         let rb = t.elapsed().as_secs_f64();
         let cands = r.resampled() + r.attempts.len();
+        let doc = degree_of_correlation(r.features());
         println!(
-            "  ,\"full_rebasics_800_s\": {rb:.2}, \"full_rebasics_candidates\": {cands}, \"full_rebasics_ms_per_candidate\": {:.4}",
-            rb * 1e3 / cands as f64
+            "  ,\"full_rebasics_800_s\": {rb:.2}, \"full_rebasics_candidates\": {cands}, \"full_rebasics_ms_per_candidate\": {:.4}, \"full_rebasics_degree_of_correlation\": {:.4}",
+            rb * 1e3 / cands as f64,
+            doc.raw
         );
-        let input = purkinje_core::Matrix::zeros(600, 2);
+        // `reservoir inspect`'s default ESN input: a 600-step circle in (−1, 1).
+        let rows: Vec<Vec<f64>> = (0..600)
+            .map(|t| {
+                let ph = 2.0 * std::f64::consts::PI * t as f64 / 120.0;
+                vec![ph.cos(), ph.sin()]
+            })
+            .collect();
+        let input = purkinje_core::Matrix::from_rows(&rows).expect("input");
+        let mut f64_features = None;
         for dtype in [Dtype::F64, Dtype::F32] {
             let c = EsnEnsembleConfig { dtype, ..Default::default() };
             let t = Instant::now();
             let e = EsnEnsemble::build(&c, 0).expect("esn");
             let b = t.elapsed().as_secs_f64();
             let t = Instant::now();
-            let _ = e.features(&input).expect("features");
+            let f = e.features(&input).expect("features");
+            let run_s = t.elapsed().as_secs_f64();
+            let doc = degree_of_correlation(&f);
+            let diff = f64_features.as_ref().map_or(0.0, |g: &purkinje_core::Matrix| {
+                g.data.iter().zip(&f.data).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+            });
+            println!("  ,\"full_esn_max_abs_diff_vs_f64_{}\": {diff:.3e}", dtype.as_str());
+            if dtype == Dtype::F64 {
+                f64_features = Some(f.clone());
+            }
             println!(
-                "  ,\"full_esn_80x1000_{}\": {{\"build_s\": {b:.2}, \"features_s\": {:.2}}}",
+                "  ,\"full_esn_80x1000_{}\": {{\"build_s\": {b:.2}, \"features_s\": {run_s:.2}, \"degree_of_correlation\": {:.4}, \"centred\": {:.4}}}",
                 dtype.as_str(),
-                t.elapsed().as_secs_f64()
+                doc.raw,
+                doc.centred
             );
         }
     }

@@ -18,7 +18,7 @@
 //! The Hessenberg reduction's right update sums four rows at a time (four independent
 //! chains, each in the order a row alone is summed), and the QR sweep's column update runs
 //! over row slices: the same operations in the same order as before issue 12, so the same
-//! bits, in about 25 % less time.
+//! bits; the reduction takes about 23 % less time.
 
 use faer::{Mat, Par};
 

@@ -9,8 +9,8 @@ use purkinje_analysis::{correlation, spectrum};
 use purkinje_core::Matrix;
 use purkinje_core::io::Table;
 use purkinje_reservoir::{
-    EsnEnsemble, EsnEnsembleConfig, InputScaling, KawaiRebasicsConfig, Rebasics, RebasicsConfig,
-    ReservoirConfig,
+    Dtype, EsnEnsemble, EsnEnsembleConfig, InputScaling, KawaiRebasicsConfig, Rebasics,
+    RebasicsConfig, ReservoirConfig,
 };
 use serde::Serialize;
 
@@ -70,11 +70,20 @@ pub struct InspectArgs {
     /// Folder for features.npy, features.csv and fft_summary.csv.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Floating-point type the ESN ensemble runs in: f64 (default, as the thesis) or f32
+    /// (about twice as fast; features still written as f64). reBASICS runs in f64.
+    #[arg(long, value_parser = parse_dtype)]
+    dtype: Option<Dtype>,
+}
+
+fn parse_dtype(s: &str) -> Result<Dtype, String> {
+    s.parse()
 }
 
 #[derive(Debug, Serialize)]
 struct Summary {
     kind: &'static str,
+    dtype: &'static str,
     modules: usize,
     neurons: usize,
     resampled: usize,
@@ -102,6 +111,7 @@ fn config_from(a: &InspectArgs) -> ReservoirConfig {
                 neurons: a.neurons.unwrap_or(d.neurons),
                 connectivity: a.p.unwrap_or(d.connectivity),
                 spectral_radius: a.g.unwrap_or(d.spectral_radius),
+                dtype: a.dtype.unwrap_or(d.dtype),
                 ..d
             })
         }
@@ -168,6 +178,9 @@ fn read_input(path: &std::path::Path, inputs_expected: Option<usize>) -> anyhow:
 }
 
 fn inspect(a: InspectArgs, out: &Output) -> anyhow::Result<()> {
+    if a.dtype == Some(Dtype::F32) && a.kind != Kind::Esn {
+        anyhow::bail!("--dtype f32 applies to --kind esn only: reBASICS runs in f64");
+    }
     let cfg = config_from(&a);
     cfg.validate().context("invalid reservoir settings")?;
     let (features, build_s, run_s, resampled, modules_resampled) = match &cfg {
@@ -215,8 +228,13 @@ fn inspect(a: InspectArgs, out: &Output) -> anyhow::Result<()> {
         }
     };
     let doc = correlation::degree_of_correlation(&features);
+    let dtype = match &cfg {
+        ReservoirConfig::Esn(c) => c.dtype,
+        _ => Dtype::F64,
+    };
     let summary = Summary {
         kind: cfg.kind(),
+        dtype: dtype.as_str(),
         modules: cfg.modules(),
         neurons: cfg.neurons(),
         resampled,
@@ -237,6 +255,7 @@ fn inspect(a: InspectArgs, out: &Output) -> anyhow::Result<()> {
         out.text(format!("kind                   {}", summary.kind));
         out.text(format!("modules                {}", summary.modules));
         out.text(format!("neurons                {}", summary.neurons));
+        out.text(format!("dtype                  {}", summary.dtype));
         out.text(format!(
             "resampled              {} candidates ({} modules)",
             summary.resampled, summary.modules_resampled
