@@ -1,0 +1,48 @@
+"""purkinje from Python: the simulated Affetto arm, reservoirs, the MLP inverse kinematics,
+babbling, the cerebellar loop and experiments, as thin bindings over purkinje's Rust crates."""
+
+from ._purkinje import (
+    AffettoRobot,
+    ESNEnsemble,
+    Interrupted,
+    PurkinjeError,
+    ReBASICS,
+    SimArm,
+    arm_toml,
+    __version__,
+    babble,
+    config,
+    config_toml,
+    degree_of_correlation,
+    experiment,
+    mse_px2,
+    presets,
+    record_target,
+    run,
+    scale_inputs,
+    sine_commands,
+)
+from . import ik
+
+__all__ = [
+    "AffettoRobot",
+    "ESNEnsemble",
+    "Interrupted",
+    "PurkinjeError",
+    "ReBASICS",
+    "SimArm",
+    "arm_toml",
+    "__version__",
+    "babble",
+    "config",
+    "config_toml",
+    "degree_of_correlation",
+    "experiment",
+    "ik",
+    "mse_px2",
+    "presets",
+    "record_target",
+    "run",
+    "scale_inputs",
+    "sine_commands",
+]

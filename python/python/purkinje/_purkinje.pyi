@@ -1,0 +1,201 @@
+"""Type stubs of the extension module (purkinje's Rust crates through PyO3)."""
+
+from collections.abc import Callable
+from os import PathLike
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_Path = str | PathLike[str]
+_F64 = npt.NDArray[np.float64]
+_Array = npt.ArrayLike
+_Obs = tuple[_F64, _F64 | None]
+
+class PurkinjeError(RuntimeError):
+    """An error reported by purkinje's Rust code; the message is the Rust error's."""
+
+class Interrupted(PurkinjeError):
+    """An experiment stopped on request (on_step returned True); resume=True continues it."""
+
+class SimArm:
+    """The simulated Affetto arm (J1-J4 in %, 30 Hz ticks, commands clamped to 5-95 %)."""
+
+    def __init__(self, seed: int = 0, arm: _Path | None = None) -> None: ...
+    def tick(self, command: _Array, velocity: _Array | None = None) -> _Obs:
+        """One tick; returns (joints (4,), pixel (2,) or None)."""
+    def observe(self) -> _Obs:
+        """The last tick's observation."""
+    def hold(self, command: _Array, ticks: int) -> _Obs: ...
+    def home(self, ticks: int = 30) -> _Obs: ...
+    def reset(self) -> None:
+        """A fresh arm with the same parameters and seed (tick 0)."""
+    def render(self) -> npt.NDArray[np.uint8]:
+        """The synthetic camera's (480, 640, 3) RGB frame."""
+    def telemetry(self) -> list[dict[str, Any]]: ...
+    @property
+    def ticks(self) -> int: ...
+    @property
+    def time_s(self) -> float: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def last_command(self) -> _F64: ...
+    @property
+    def true_joints(self) -> _F64: ...
+    @property
+    def true_pixel(self) -> _F64: ...
+    @property
+    def params(self) -> dict[str, Any]: ...
+
+class AffettoRobot:
+    """A real Affetto over UDP (robot config TOML: `purkinje affetto config`)."""
+
+    def __init__(self, config_path: _Path) -> None: ...
+    def tick(self, command: _Array) -> _Obs: ...
+    def observe(self) -> _Obs: ...
+    def hold(self, command: _Array, ticks: int) -> _Obs: ...
+    def home(self, ticks: int = 30) -> _Obs: ...
+    def reset(self) -> None: ...
+    def close(self) -> None:
+        """Stops the driver; the safe pressures are sent."""
+
+_Robot = SimArm | AffettoRobot
+
+class ESNEnsemble:
+    """M leaky Simple-ESN modules (thesis eq. 2.1), one readout unit each."""
+
+    cache_hit: bool
+    def __init__(
+        self,
+        modules: int = 80,
+        neurons: int = 1000,
+        leak: float = 0.5,
+        spectral_radius: float = 0.9,
+        connectivity: float = 1.0,
+        inputs: int = 2,
+        warmup_steps: int = 8,
+        seed: int = 0,
+        cache: _Path | None = None,
+    ) -> None: ...
+    def run(self, u: _Array) -> _F64:
+        """(T, inputs) scaled to (-1, 1) -> (T, modules) readouts."""
+    def run_cached(self, u: _Array) -> _F64: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def raw_radii(self) -> list[float]: ...
+
+class ReBASICS:
+    """reBASICS (pulse-driven modules, resampled until they vary); features (used, M)."""
+
+    cache_hit: bool
+    def __init__(
+        self,
+        kind: Literal["rebasics", "rebasics-kawai"] = "rebasics",
+        seed: int = 0,
+        cache: _Path | None = None,
+        *,
+        modules: int = ...,
+        neurons: int = ...,
+        leak: float = ...,
+        spectral_radius: float = ...,
+        connectivity: float = ...,
+        pulse_amplitude: float = ...,
+        pulse_steps: int = ...,
+        discard_steps: int = ...,
+        used_steps: int = ...,
+        min_std: float = ...,
+        max_attempts: int = ...,
+        settle_tolerance: float = ...,
+        **kawai_options: Any,
+    ) -> None: ...
+    def run(self) -> _F64: ...
+    def degree_of_correlation(self) -> tuple[float, float]: ...
+    @property
+    def features(self) -> _F64: ...
+    @property
+    def attempts(self) -> list[int]: ...
+    @property
+    def resampled(self) -> int: ...
+    @property
+    def modules_resampled(self) -> int: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+    @property
+    def seed(self) -> int: ...
+
+class MLP:
+    """The MLP inverse kinematics pixel (2) -> joint angles (4, %)."""
+
+    @classmethod
+    def fit(
+        cls,
+        y: _Array,
+        theta: _Array,
+        hidden: int | str | list[int] | None = None,
+        seed: int = 0,
+        **options: Any,
+    ) -> MLP: ...
+    def predict(self, y: _Array) -> _F64: ...
+    def save(self, path: _Path) -> None: ...
+    @classmethod
+    def load(cls, path: _Path) -> MLP: ...
+    @property
+    def report(self) -> dict[str, Any] | None: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+
+def degree_of_correlation(x: _Array) -> tuple[float, float]:
+    """Thesis eq. 5.1 over the columns of x: (raw, centred)."""
+
+def scale_inputs(u: _Array) -> _F64:
+    """Every column scaled to (-1, 1) by its min and max."""
+
+def babble(
+    robot: _Robot,
+    points: int = 2000,
+    mode: Literal["uniform", "step", "continuous"] = "uniform",
+    seed: int = 1,
+    out: _Path | None = None,
+    **options: Any,
+) -> dict[str, npt.NDArray[Any]]: ...
+def record_target(robot: _Robot, **options: Any) -> dict[str, Any]: ...
+def sine_commands(loops: int = 5) -> _F64: ...
+def mse_px2(a: _Array, b: _Array) -> float: ...
+def config(
+    experiment: str | _Path | dict[str, Any] | None = None, runs: int | None = None
+) -> dict[str, Any]: ...
+def config_toml(experiment: str | _Path | dict[str, Any], runs: int | None = None) -> str: ...
+def presets() -> list[str]: ...
+def experiment(
+    experiment: str | _Path | dict[str, Any],
+    out: _Path,
+    runs: int | None = None,
+    cache: bool | _Path | None = None,
+    threads: int | None = None,
+    resume: bool = False,
+    force: bool = False,
+    report: bool = True,
+    arm: _Path | None = None,
+    robot_seed: int | None = None,
+    on_step: Callable[[dict[str, Any]], bool | None] | None = None,
+) -> dict[str, Any]: ...
+def run(
+    out: _Path = "results/run",
+    config: _Path | dict[str, Any] | None = None,
+    cache: bool | _Path | None = None,
+    threads: int | None = None,
+    resume: bool = False,
+    force: bool = False,
+    report: bool = True,
+    arm: _Path | None = None,
+    robot_seed: int | None = None,
+    on_step: Callable[[dict[str, Any]], bool | None] | None = None,
+) -> dict[str, Any]: ...
+def arm_toml(params: dict[str, Any] | None = None) -> str:
+    """An arm description file's TOML for `params` (default the built-in arm)."""

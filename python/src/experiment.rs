@@ -1,0 +1,273 @@
+//! Experiments: configs (presets, files, dicts) and `run` / `experiment` as the CLI runs them.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use purkinje_experiment::config::{ExperimentConfig, PRESETS, preset_run};
+use purkinje_experiment::runner::{
+    Event, ExperimentError, RobotSource, RunOptions, run_experiment,
+};
+use purkinje_experiment::summary::summarize;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::Interrupted;
+use crate::arm::arm_params;
+use crate::convert::{err, from_py, to_py, value_err};
+
+/// A config from a preset name, a TOML file's path, or a dict (the TOML's tables as dicts;
+/// an `arm` key is taken from the current folder), validated (errors name the key).
+fn resolve(experiment: &Bound<'_, PyAny>, runs: Option<usize>) -> PyResult<ExperimentConfig> {
+    if let Ok(name) = experiment.extract::<PathBuf>()
+        && !experiment.is_instance_of::<PyDict>()
+    {
+        let name = name.to_string_lossy().into_owned();
+        return ExperimentConfig::resolve(&name, runs).map_err(err);
+    }
+    if experiment.is_instance_of::<PyDict>() {
+        let mut cfg: ExperimentConfig = from_py(experiment, "config")?;
+        // through the TOML reader: reads an `arm` file and validates exactly as for a file
+        cfg = ExperimentConfig::from_toml(&cfg.to_toml(), "<dict>").map_err(err)?;
+        if let Some(r) = runs {
+            cfg.runs = r;
+            cfg.validate().map_err(err)?;
+        }
+        return Ok(cfg);
+    }
+    Err(value_err(format!(
+        "expected a preset name ({}), a config file's path or a dict",
+        PRESETS.join(", ")
+    )))
+}
+
+/// The resolved experiment config as a dict: `config()` is `purkinje config --default`
+/// (the `run` preset); a preset name, a TOML path or a dict gives that config, validated.
+#[pyfunction]
+#[pyo3(signature = (experiment = None, runs = None))]
+fn config<'py>(
+    py: Python<'py>,
+    experiment: Option<&Bound<'py, PyAny>>,
+    runs: Option<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = match experiment {
+        Some(e) => resolve(e, runs)?,
+        None => preset_run(),
+    };
+    to_py(py, &cfg)
+}
+
+/// The TOML text of a config (a preset name, a path or a dict), validated: the file
+/// `purkinje run --config FILE` and `purkinje experiment FILE` run unchanged.
+#[pyfunction]
+#[pyo3(signature = (experiment, runs = None))]
+fn config_toml(experiment: &Bound<'_, PyAny>, runs: Option<usize>) -> PyResult<String> {
+    Ok(resolve(experiment, runs)?.to_toml())
+}
+
+/// The names of the built-in presets.
+#[pyfunction]
+fn presets() -> Vec<&'static str> {
+    PRESETS.to_vec()
+}
+
+/// The reservoir cache folder: False/None none, True the CLI's default ($PURKINJE_CACHE, else
+/// $XDG_CACHE_HOME/purkinje, else ~/.cache/purkinje), a path that folder.
+fn cache_dir(cache: &Bound<'_, PyAny>) -> PyResult<Option<PathBuf>> {
+    if cache.is_none() {
+        return Ok(None);
+    }
+    if let Ok(b) = cache.extract::<bool>() {
+        if !b {
+            return Ok(None);
+        }
+        if let Some(c) = std::env::var_os("PURKINJE_CACHE") {
+            return Ok(Some(PathBuf::from(c)));
+        }
+        if let Some(x) = std::env::var_os("XDG_CACHE_HOME") {
+            return Ok(Some(PathBuf::from(x).join("purkinje")));
+        }
+        return Ok(
+            std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache").join("purkinje"))
+        );
+    }
+    Ok(Some(cache.extract::<PathBuf>()?))
+}
+
+/// Runs `cfg` into `out` as `purkinje experiment` does: results, summary.json and (unless
+/// `report` is False) the report; returns summary.json's content.
+#[allow(clippy::too_many_arguments)]
+fn execute<'py>(
+    py: Python<'py>,
+    mut cfg: ExperimentConfig,
+    out: &Path,
+    cache: &Bound<'py, PyAny>,
+    threads: Option<usize>,
+    resume: bool,
+    force: bool,
+    report: bool,
+    arm: Option<PathBuf>,
+    robot_seed: Option<u64>,
+    on_step: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    if let Some(n) = threads
+        && n == 0
+    {
+        return Err(value_err("threads must be at least 1"));
+    }
+    if resume && force {
+        return Err(value_err("resume and force exclude each other"));
+    }
+    if arm.is_some() {
+        cfg.sim = arm_params(arm.as_ref())?;
+    }
+    if let Some(s) = robot_seed {
+        cfg.seeds.robot = s;
+    }
+    let start = Instant::now();
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opts = RunOptions {
+        robot: RobotSource::Simulated,
+        out_dir: out.to_path_buf(),
+        cache_dir: cache_dir(cache)?,
+        resume,
+        force,
+        threads,
+        stop_after_steps: None,
+        cancel: Some(cancel.clone()),
+    };
+    let callback = on_step.map(Bound::unbind);
+    let failure: Mutex<Option<PyErr>> = Mutex::new(None);
+    let events = |e: Event| {
+        let Event::Step { condition, run, step, mse_px2, best_mse_px2, done } = e else {
+            return;
+        };
+        Python::attach(|py| {
+            let outcome = (|| -> PyResult<bool> {
+                py.check_signals()?;
+                let Some(cb) = &callback else { return Ok(false) };
+                let d = PyDict::new(py);
+                d.set_item("condition", condition)?;
+                d.set_item("run", run)?;
+                d.set_item("step", step)?;
+                d.set_item("mse_px2", mse_px2)?;
+                d.set_item("best_mse_px2", best_mse_px2)?;
+                d.set_item("done", done)?;
+                cb.bind(py).call1((d,))?.is_truthy()
+            })();
+            match outcome {
+                Ok(false) => {}
+                Ok(true) => cancel.store(true, Ordering::SeqCst),
+                Err(e) => {
+                    cancel.store(true, Ordering::SeqCst);
+                    let mut f = failure.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    f.get_or_insert(e);
+                }
+            }
+        });
+    };
+    let cfg_ref = &cfg;
+    let result = py.detach(|| run_experiment(cfg_ref, &opts, &events));
+    if let Some(e) = failure.lock().unwrap_or_else(std::sync::PoisonError::into_inner).take() {
+        return Err(e);
+    }
+    let output = match result {
+        Ok(o) => o,
+        Err(e @ ExperimentError::Interrupted(_)) => {
+            return Err(Interrupted::new_err(e.to_string()));
+        }
+        Err(e) => return Err(err(e)),
+    };
+    let summary = summarize(&output, start.elapsed().as_secs_f64());
+    purkinje_core::io::write_json(&out.join("summary.json"), &summary).map_err(err)?;
+    if report {
+        py.detach(|| purkinje_experiment::report::write_report(&output, &summary, out))
+            .map_err(|e| err(format!("writing the report: {e}")))?;
+    }
+    to_py(py, &summary)
+}
+
+/// Runs an experiment — a preset name ("thesis", "variants", "run", ...), a TOML file's path or
+/// a config dict (see `config()`) — into the results folder `out`, exactly as `purkinje
+/// experiment` does (the same files: config.toml, shared/, runs/, summary.json, report.md,
+/// report.html, plots/), and returns summary.json's content as a dict.
+///
+/// `runs` overrides the config's runs; `cache`: the reservoir cache (True: the CLI's default
+/// folder, False: none, or a folder); `threads`: worker threads (results do not depend on
+/// it); `resume` / `force`: continue or overwrite an existing `out`; `report=False` skips the
+/// report; `arm` (an arm file) and `robot_seed` replace the simulated arm and its seed.
+///
+/// `on_step(event)` is called after every training step with a dict {condition, run, step,
+/// mse_px2, best_mse_px2, done}; when it returns True the run stops after the steps in
+/// progress (saved: `resume=True` continues) and `purkinje.Interrupted` is raised; an
+/// exception it raises stops the run the same way and is re-raised. Ctrl-C stops it too.
+#[pyfunction]
+#[pyo3(signature = (experiment, out, runs = None, cache = None, threads = None,
+    resume = false, force = false, report = true, arm = None, robot_seed = None, on_step = None))]
+#[allow(clippy::too_many_arguments)]
+fn experiment<'py>(
+    py: Python<'py>,
+    experiment: &Bound<'py, PyAny>,
+    out: PathBuf,
+    runs: Option<usize>,
+    cache: Option<&Bound<'py, PyAny>>,
+    threads: Option<usize>,
+    resume: bool,
+    force: bool,
+    report: bool,
+    arm: Option<PathBuf>,
+    robot_seed: Option<u64>,
+    on_step: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = resolve(experiment, runs)?;
+    let default_cache = pyo3::types::PyBool::new(py, true).to_owned().into_any();
+    let cache = cache.unwrap_or(&default_cache);
+    execute(py, cfg, &out, cache, threads, resume, force, report, arm, robot_seed, on_step)
+}
+
+/// The main job, as `purkinje run`: babble -> MLP -> target -> the thesis's and the
+/// recommended condition side by side -> report, into `out` (default "results/run");
+/// `config` a TOML path or a dict (default the built-in one). Returns summary.json's content.
+/// The other options are `experiment`'s.
+#[pyfunction]
+#[pyo3(signature = (out = PathBuf::from("results/run"), config = None, cache = None,
+    threads = None, resume = false, force = false, report = true, arm = None, robot_seed = None,
+    on_step = None))]
+#[allow(clippy::too_many_arguments)]
+fn run<'py>(
+    py: Python<'py>,
+    out: PathBuf,
+    config: Option<&Bound<'py, PyAny>>,
+    cache: Option<&Bound<'py, PyAny>>,
+    threads: Option<usize>,
+    resume: bool,
+    force: bool,
+    report: bool,
+    arm: Option<PathBuf>,
+    robot_seed: Option<u64>,
+    on_step: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = match config {
+        None => preset_run(),
+        Some(c) if c.is_instance_of::<PyDict>() => resolve(c, None)?,
+        Some(c) => {
+            let path: PathBuf = c.extract()?;
+            let text = std::fs::read_to_string(&path)
+                .map_err(|e| err(format!("cannot read config {}: {e}", path.display())))?;
+            ExperimentConfig::from_toml(&text, &path.display().to_string()).map_err(err)?
+        }
+    };
+    let default_cache = pyo3::types::PyBool::new(py, true).to_owned().into_any();
+    let cache = cache.unwrap_or(&default_cache);
+    execute(py, cfg, &out, cache, threads, resume, force, report, arm, robot_seed, on_step)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(config, m)?)?;
+    m.add_function(wrap_pyfunction!(config_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(presets, m)?)?;
+    m.add_function(wrap_pyfunction!(experiment, m)?)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    Ok(())
+}
