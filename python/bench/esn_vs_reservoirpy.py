@@ -49,7 +49,6 @@ def main() -> None:
         import reservoirpy
         from reservoirpy.nodes import Reservoir
 
-        reservoirpy.verbosity(0)
         res = Reservoir(100, lr=0.5, sr=0.9, input_connectivity=1.0, rc_connectivity=1.0,
                         input_dim=2, seed=1)
         res.run(u[:10])  # initialise (draw the weights) outside the timing
@@ -80,6 +79,11 @@ def main() -> None:
                      f"overhead {100 * (py_s - rust_s) / rust_s:+.1f} %"))
     else:
         rows.append(("1000 neurons", f"Python call {py_s * 1e3:.1f} ms", "(no --cli)", ""))
+
+    # 3. the binding's fixed cost per call: a 1000-neuron run over one step
+    one = u[:1]
+    call = timed(lambda: big.run(one), 200)
+    rows.append(("1000 neurons, 1 step", f"Python call {call * 1e6:.0f} µs", "", ""))
 
     print(f"| module ({args.steps} steps, 2 inputs) | purkinje | other | ratio |")
     print("|---|---|---|---|")

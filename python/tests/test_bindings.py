@@ -211,3 +211,45 @@ def test_run_summary_matches_the_cli(tmp_path, cache_dir, cli):
     assert py == rust
     for f in ("report.md", "report.html", "config.toml"):
         assert (tmp_path / "py" / f).is_file()
+
+
+def test_affetto_robot_drives_a_virtual_affetto_on_loopback(tmp_path, cli):
+    """AffettoRobot over UDP against `purkinje affetto serve` on 127.0.0.1 (ephemeral ports)."""
+    import socket
+    import time
+
+    def free_port() -> int:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 0))
+            return s.getsockname()[1]
+
+    host, robot = free_port(), free_port()
+    cfg = tmp_path / "robot.toml"
+    cfg.write_text(
+        f'listen = "127.0.0.1:{host}"\nrobot = "127.0.0.1:{robot}"\n'
+        "safe_pressure_kpa = [100.0, 100.0]\n"
+    )
+    server = subprocess.Popen(
+        [str(cli), "affetto", "serve", "--seconds", "8", "--listen", f"127.0.0.1:{robot}",
+         "--sensory-to", f"127.0.0.1:{host}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )
+    try:
+        time.sleep(0.3)
+        r = purkinje.AffettoRobot(cfg)
+        t0 = time.perf_counter()
+        joints, pixel = r.hold([65, 40, 55, 45], 45)
+        wall = time.perf_counter() - t0
+        assert joints.shape == (4,) and pixel is None  # no camera configured
+        assert joints[0] > 55.0, joints
+        assert 1.2 < wall < 4.0  # 45 ticks in real time (1.5 s)
+        assert np.array_equal(r.observe()[0], joints)
+        data = purkinje.babble(r, points=2, seed=1, timing={"hold_ticks": 3, "read_window_ticks": 1,
+                                                           "rest_every": 0, "rest_ticks": 0})
+        assert data["commanded"].shape == (2, 4) and not data["valid"].any()
+        r.close()
+        with pytest.raises(purkinje.PurkinjeError, match="closed"):
+            r.tick([50, 50, 50, 50])
+    finally:
+        server.kill()
+        server.wait()
