@@ -253,3 +253,29 @@ def test_affetto_robot_drives_a_virtual_affetto_on_loopback(tmp_path, cli):
     finally:
         server.kill()
         server.wait()
+
+
+def test_two_processes_building_one_cached_reservoir(tmp_path):
+    """Two workers building the same reBASICS into one empty cache at once: both get the same
+    features, and the entry they leave is whole (a later build is a hit, bit for bit)."""
+    import sys
+
+    code = (
+        "import sys, hashlib, purkinje\n"
+        "r = purkinje.ReBASICS(modules=12, seed=9, cache=sys.argv[1])\n"
+        "print(hashlib.sha256(r.features.tobytes()).hexdigest())\n"
+    )
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE,
+                         text=True)
+        for _ in range(2)
+    ]
+    digests = [p.communicate(timeout=300)[0].strip() for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    assert digests[0] == digests[1]
+    hit = purkinje.ReBASICS(modules=12, seed=9, cache=tmp_path)
+    assert hit.cache_hit
+    import hashlib
+
+    assert hashlib.sha256(hit.features.tobytes()).hexdigest() == digests[0]
+    assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]

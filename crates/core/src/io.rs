@@ -55,12 +55,17 @@ fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
 }
 
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, fsync, rename).
-/// Creates the parent folder when missing.
+/// Creates the parent folder when missing. The temporary file's name is unique to the process
+/// and the call, so concurrent writers of one path — threads or processes, e.g. two tuning
+/// workers building the same cached reservoir — never write into each other's file: a reader
+/// sees the old content or one writer's whole content, never a mix.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     fs::create_dir_all(dir).map_err(os(dir))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = dir.join(format!(".{name}.tmp{}-{n}", std::process::id()));
     {
         let mut f = fs::File::create(&tmp).map_err(os(&tmp))?;
         f.write_all(bytes).map_err(os(&tmp))?;
@@ -217,5 +222,32 @@ mod tests {
         let p = dir.path().join("m.npy");
         write_npy(&p, 2, 3, &[1., 2., 3., 4., 5., 6.]).unwrap();
         assert_eq!(read_npy(&p).unwrap(), (2, 3, vec![1., 2., 3., 4., 5., 6.]));
+    }
+
+    /// Threads writing one path at once, with readers in between: every read is one writer's
+    /// whole content (the temporary files are per call, not per process).
+    #[test]
+    fn concurrent_writers_of_one_path_never_mix() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("entry.bin");
+        write_atomic(&p, &[0u8; 4096]).unwrap();
+        std::thread::scope(|s| {
+            for k in 1..=4u8 {
+                let p = &p;
+                s.spawn(move || {
+                    for _ in 0..50 {
+                        write_atomic(p, &vec![k; 4096 * usize::from(k)]).unwrap();
+                    }
+                });
+            }
+            for _ in 0..200 {
+                let bytes = fs::read(&p).unwrap();
+                let first = bytes[0];
+                assert_eq!(bytes.len(), 4096 * usize::from(first.max(1)));
+                assert!(bytes.iter().all(|&b| b == first));
+            }
+        });
+        let left: Vec<_> = fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(left.len(), 1, "temporary files left behind");
     }
 }
