@@ -228,3 +228,17 @@ def test_postgres_two_workers_survive_a_killed_worker(postgres, tmp_path, cache_
     assert retried[0].params == by_number[killed].params
     check_study(study, trials, 2)
     rerun_best(cli, "pg", postgres, tmp_path, cache_dir, study.best_value)
+
+
+def test_mse_at_step_objective(tmp_path, cache_dir):
+    path = write_space(tmp_path, "at", trials=2, steps=3)
+    text = path.read_text().replace('objective = "best_mse"', 'objective = "mse_at_step"\nstep = 1')
+    path.write_text(text.replace('pruner = "median"', 'pruner = "none"'))
+    space = tune.load_space(path)
+    study = tune.optimize(space, f"sqlite:///{tmp_path / 'at.db'}", tmp_path / "out",
+                          cache=cache_dir, threads=1)
+    for t in study.get_trials(states=(TrialState.COMPLETE,)):
+        result = tmp_path / "out" / "at" / f"trial-{t.number}" / "runs" / "recommended" / "run-0"
+        mse = json.loads((result / "result.json").read_text())["mse_px2"]
+        assert t.value == mse[1]
+        assert t.intermediate_values[1] == mse[1]
