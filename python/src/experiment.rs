@@ -145,7 +145,6 @@ fn execute<'py>(
         };
         Python::attach(|py| {
             let outcome = (|| -> PyResult<bool> {
-                py.check_signals()?;
                 let Some(cb) = &callback else { return Ok(false) };
                 let d = PyDict::new(py);
                 d.set_item("condition", condition)?;
@@ -168,7 +167,23 @@ fn execute<'py>(
         });
     };
     let cfg_ref = &cfg;
-    let result = py.detach(|| run_experiment(cfg_ref, &opts, &events));
+    // the run on its own thread; this one polls for Ctrl-C (KeyboardInterrupt) between waits
+    let result = std::thread::scope(|s| {
+        let job = s.spawn(|| run_experiment(cfg_ref, &opts, &events));
+        while !job.is_finished() {
+            py.detach(|| std::thread::sleep(std::time::Duration::from_millis(50)));
+            if let Err(e) = py.check_signals() {
+                cancel.store(true, Ordering::SeqCst);
+                let mut f = failure.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                f.get_or_insert(e);
+            }
+        }
+        py.detach(|| job.join())
+    });
+    let result = match result {
+        Ok(r) => r,
+        Err(_) => return Err(err("the experiment's thread panicked")),
+    };
     if let Some(e) = failure.lock().unwrap_or_else(std::sync::PoisonError::into_inner).take() {
         return Err(e);
     }

@@ -279,3 +279,24 @@ def test_two_processes_building_one_cached_reservoir(tmp_path):
 
     assert hashlib.sha256(hit.features.tobytes()).hexdigest() == digests[0]
     assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
+
+
+def test_ctrl_c_stops_an_experiment_after_the_step_in_progress(tmp_path, cache_dir):
+    import _thread
+    import threading
+
+    cfg = small_config(steps=30)
+    cfg["conditions"][0]["loop"]["patience"] = 30
+    steps = []
+
+    def on_step(e):
+        steps.append(e["step"])
+        if e["step"] == 1:
+            threading.Timer(0.01, _thread.interrupt_main).start()
+
+    with pytest.raises(KeyboardInterrupt):
+        purkinje.experiment(purkinje.config(cfg), out=tmp_path / "r", cache=cache_dir,
+                            on_step=on_step)
+    assert 2 <= len(steps) < 10
+    state = tmp_path / "r" / "runs" / "recommended" / "run-0" / "state.json"
+    assert state.is_file()  # saved: resume=True continues
