@@ -22,13 +22,18 @@ import numpy as np
 import purkinje
 
 
-def timed(f, repeats: int) -> float:
+def timed(f, repeats: int, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         f()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return statistics.median(times)
+
+
+def cpu(f, repeats: int) -> float:
+    """Median process CPU time (every thread; not inflated by waiting for a core)."""
+    return timed(f, repeats, time.process_time)
 
 
 def main() -> None:
@@ -45,6 +50,7 @@ def main() -> None:
     # 1. a 100-neuron module: purkinje vs ReservoirPy
     esn = purkinje.ESNEnsemble(modules=1, neurons=100, warmup_steps=0, seed=1)
     ours = timed(lambda: esn.run(u), args.repeats)
+    ours_cpu = cpu(lambda: esn.run(u), args.repeats)
     try:
         import reservoirpy
         from reservoirpy.nodes import Reservoir
@@ -53,9 +59,13 @@ def main() -> None:
                         input_dim=2, seed=1)
         res.run(u[:10])  # initialise (draw the weights) outside the timing
         theirs = timed(lambda: (res.reset(), res.run(u)), args.repeats)
-        rows.append(("100 neurons", f"purkinje {ours * 1e3:.2f} ms",
+        theirs_cpu = cpu(lambda: (res.reset(), res.run(u)), args.repeats)
+        rows.append(("100 neurons, wall", f"purkinje {ours * 1e3:.2f} ms",
                      f"ReservoirPy {reservoirpy.__version__} {theirs * 1e3:.1f} ms",
-                     f"{theirs / ours:.0f}x faster"))
+                     f"{theirs / ours:.1f}x faster"))
+        rows.append(("100 neurons, CPU", f"purkinje {ours_cpu * 1e3:.2f} ms",
+                     f"ReservoirPy {reservoirpy.__version__} {theirs_cpu * 1e3:.1f} ms",
+                     f"{theirs_cpu / ours_cpu:.1f}x faster"))
     except ImportError:
         rows.append(("100 neurons", f"purkinje {ours * 1e3:.2f} ms", "ReservoirPy missing", ""))
 
