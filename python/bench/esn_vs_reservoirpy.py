@@ -90,10 +90,13 @@ def main() -> None:
     else:
         rows.append(("1000 neurons", f"Python call {py_s * 1e3:.1f} ms", "(no --cli)", ""))
 
-    # 3. the binding's fixed cost per call: a 1000-neuron run over one step
+    # 3. the binding's fixed cost per call (conversions, GIL release, dispatch): a one-neuron
+    #    module over one step, no warm-up: next to nothing to compute
+    tiny = purkinje.ESNEnsemble(modules=1, neurons=1, warmup_steps=0, seed=1)
     one = u[:1]
-    call = timed(lambda: big.run(one), 200)
-    rows.append(("1000 neurons, 1 step", f"Python call {call * 1e6:.0f} µs", "", ""))
+    call = timed(lambda: tiny.run(one), 2000)
+    rows.append(("call overhead (1 neuron, 1 step)", f"{call * 1e6:.1f} µs per call",
+                 f"= {100 * call / py_s:.4f} % of the 1000-neuron run", ""))
 
     print(f"| module ({args.steps} steps, 2 inputs) | purkinje | other | ratio |")
     print("|---|---|---|---|")
