@@ -3,6 +3,12 @@
 # tests. Needs only the Rust toolchain (cargo-nextest is installed when missing). clippy
 # --all-targets type-checks the benchmarks and examples too; their release build is left to
 # `cargo bench` (it doubled CI's time on 2 cores).
+#
+# Then the Python package (python/, outside the workspace: its own lockfile): rustfmt and
+# clippy on the binding crate, `pip install ./python` into a virtual environment under
+# target/ (with maturin, numpy, gymnasium, optuna, pytest, psycopg2-binary), PostgreSQL from
+# Debian's packages when missing (for the loopback tuning test), and the pytest suite. It is
+# skipped, with a message, only when python3 itself is missing. PURKINJE_CI_PYTHON=0 skips it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
@@ -23,5 +29,45 @@ step "tests (the README's test command)"
 cargo nextest run --workspace --locked --no-fail-fast
 step "doc tests"
 cargo test --workspace --doc --locked
+
+python_checks() {
+  if ! command -v python3 >/dev/null 2>&1; then
+    echo "python: SKIPPED: python3 is not installed (the Python package needs Python >= 3.11)"
+    return 0
+  fi
+  # the binding crate shares the workspace's target folder: its dependencies' check and
+  # debug builds are the ones clippy and nextest already made
+  export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+  local venv="$CARGO_TARGET_DIR/py-venv"
+  step "python: format and clippy (python/, the binding crate)"
+  cargo fmt --manifest-path python/Cargo.toml -- --check
+  if [ ! -x "$venv/bin/python" ]; then
+    python3 -m venv "$venv"
+  fi
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check \
+    'maturin>=1.9.4,<2' numpy 'gymnasium>=1.0' 'optuna>=4.0' pytest psycopg2-binary
+  PYO3_PYTHON="$venv/bin/python" cargo clippy --manifest-path python/Cargo.toml \
+    --all-targets --locked -- -D warnings
+  if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 && ! command -v initdb >/dev/null; then
+    if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+      step "python: installing PostgreSQL (Debian's postgresql) for the tuning test"
+      apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql >/dev/null
+    else
+      echo "python: PostgreSQL is not installed and cannot be: its tuning test will be skipped"
+    fi
+  fi
+  step "python: pip install ./python (maturin; the dev profile: dependencies at opt-level 3)"
+  # the dev profile reuses the dependencies nextest built; `pip install ./python` elsewhere
+  # builds the release profile
+  MATURIN_PEP517_ARGS="--profile dev" "$venv/bin/python" -m pip install -q \
+    --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python
+  "$venv/bin/python" -c "import purkinje; print('purkinje', purkinje.__version__, 'imported')"
+  step "python: pytest (python/tests)"
+  PURKINJE_CLI="$CARGO_TARGET_DIR/debug/purkinje" "$venv/bin/python" -m pytest python/tests -q -rs
+}
+
+if [ "${PURKINJE_CI_PYTHON:-1}" != 0 ]; then
+  python_checks
+fi
 echo
 echo "ci: all checks passed"
