@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use numpy::PyArray1;
-use purkinje_arm::target::{TargetConfig, record_target as record, sine_commands as sines};
 use purkinje_control::babble::{BabbleConfig, BabbleMode, babble as run_babble};
 use purkinje_control::dataset::Dataset;
+use purkinje_control::target::{TargetConfig, record_target as record, sine_commands as sines};
 use purkinje_core::Pixel;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

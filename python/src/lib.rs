@@ -9,6 +9,7 @@
 use pyo3::prelude::*;
 
 mod arm;
+mod cerebellum;
 mod control;
 mod convert;
 mod experiment;
@@ -36,6 +37,7 @@ fn _purkinje(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Interrupted", py.get_type::<Interrupted>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     arm::register(m)?;
+    cerebellum::register(m)?;
     reservoir::register(m)?;
     ik::register(m)?;
     control::register(m)?;

@@ -300,3 +300,33 @@ def test_ctrl_c_stops_an_experiment_after_the_step_in_progress(tmp_path, cache_d
     assert 2 <= len(steps) < 10
     state = tmp_path / "r" / "runs" / "recommended" / "run-0" / "state.json"
     assert state.is_file()  # saved: resume=True continues
+
+
+def test_cerebellar_loop_step_by_step(cache_dir):
+    """The loop one step at a time: logs as dicts, a falling MSE, the loop's own stop."""
+    arm = purkinje.SimArm(seed=1)
+    data = purkinje.babble(arm, points=150, seed=2)
+    mlp = MLP.fit(data["Y"], data["Theta"], seed=3, max_epochs=40)
+    target = purkinje.record_target(arm)["target_px"]
+    loop_cfg = purkinje.config()["conditions"][1]["loop"]  # the recommended condition's
+    loop_cfg["max_steps"] = 4
+    features = purkinje.ReBASICS(modules=8, seed=4, cache=cache_dir).features
+    with pytest.raises(purkinje.PurkinjeError, match="feature"):
+        purkinje.CerebellarLoop(loop_cfg, target).step(arm, mlp)
+    loop = purkinje.CerebellarLoop(loop_cfg, target, features=features)
+    assert loop.needs_features and loop.steps == 0 and not loop.done
+    logs = []
+    while not loop.done:
+        logs.append(loop.step(arm, mlp))
+    assert [log["step"] for log in logs] == list(range(len(logs))) and len(logs) <= 5
+    first, best = logs[0], min(log["mse_px2"] for log in logs)
+    assert best < first["mse_px2"]
+    assert first["y_a"].shape == (600, 2) and first["corrections"].shape == (600, 6)
+    assert first["commands"].shape == (600, 4) and logs[-1]["stopped"] is not None
+    assert loop.corrections.shape == (600, 6) and loop.state["step"] == len(logs)
+    with pytest.raises(purkinje.PurkinjeError):
+        loop.step(arm, mlp)
+    with pytest.raises(ValueError):
+        purkinje.CerebellarLoop({"no_such_key": 1}, target)
+    with pytest.raises(ValueError, match="target"):
+        purkinje.CerebellarLoop(loop_cfg)

@@ -43,8 +43,8 @@ n_warmup_steps = 0
 
 [space]
 "condition.loop.kappa" = {{ float = [0.2, 1.0] }}
-"condition.loop.adam.learning_rate" = {{ float = [1e-3, 3e-1], log = true }}
-"condition.loop.epochs" = {{ int = [5, 60] }}
+"condition.loop.learner.adam.learning_rate" = {{ float = [1e-3, 3e-1], log = true }}
+"condition.loop.learner.epochs" = {{ int = [5, 60] }}
 """
 
 

@@ -3,6 +3,7 @@ babbling, the cerebellar loop and experiments, as thin bindings over purkinje's 
 
 from ._purkinje import (
     AffettoRobot,
+    CerebellarLoop,
     ESNEnsemble,
     Interrupted,
     PurkinjeError,
@@ -26,6 +27,7 @@ from . import ik
 
 __all__ = [
     "AffettoRobot",
+    "CerebellarLoop",
     "ESNEnsemble",
     "Interrupted",
     "PurkinjeError",

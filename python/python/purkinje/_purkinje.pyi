@@ -129,6 +129,33 @@ class ReBASICS:
     @property
     def seed(self) -> int: ...
 
+class CerebellarLoop:
+    """The cerebellar training loop (Algorithm 2), one training step at a time."""
+
+    def __init__(
+        self,
+        config: dict[str, Any] | None = None,
+        target: _Array | None = None,
+        features: _Array | None = None,
+        init_seed: int | None = None,
+        workspace: tuple[float, float, float, float] | None = None,
+    ) -> None: ...
+    def set_features(self, features: _Array) -> None: ...
+    def step(self, robot: _Robot, ik: MLP) -> dict[str, Any]:
+        """One movement, its evaluation and the update; the step's log (and the movement)."""
+    @property
+    def done(self) -> bool: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def needs_features(self) -> bool: ...
+    @property
+    def corrections(self) -> _F64: ...
+    @property
+    def state(self) -> dict[str, Any]: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+
 class MLP:
     """The MLP inverse kinematics pixel (2) -> joint angles (4, %)."""
 

@@ -19,11 +19,13 @@ fixed overrides, the keys to search and the objective::
 
     [space]                     # dotted keys: `condition.` = the tuned condition, else the config
     "condition.loop.kappa" = { float = [0.2, 1.0] }
-    "condition.loop.adam.learning_rate" = { float = [1e-4, 1e-1], log = true }
-    "condition.loop.epochs" = { int = [5, 60] }
-    "condition.loop.learner" = { choices = ["adam", "ridge"] }
+    "condition.loop.learner.adam.learning_rate" = { float = [1e-4, 1e-1], log = true }
+    "condition.loop.learner.epochs" = { int = [5, 60] }
     "reservoirs.rebasics.spectral_radius" = { float = [0.9, 1.5] }
 
+A `choices` list may hold tables, and the key is then set to the chosen table whole — the
+learner with its own settings, say ``"condition.loop.learner" = { choices = [{ kind = "adam"
+}, { kind = "ridge" }] }`` (then without keys below it: the space has no conditional keys).
 Every training step's MSE (the best so far for ``best_mse``) is reported to Optuna as an
 intermediate value, so the pruner stops hopeless trials after the step in progress. Storage:
 an SQLite file (default ``sqlite:///<name>.db``; several worker processes on one machine) or
@@ -39,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import json
 import math
 import os
 import socket
@@ -138,7 +141,13 @@ class Space:
                     step=int(spec.get("step", 1)),
                 )
             else:
-                out[key] = trial.suggest_categorical(key, list(spec["choices"]))
+                choices = list(spec["choices"])
+                if any(isinstance(c, (dict, list)) for c in choices):
+                    # tables (e.g. a learner with its settings): chosen by their JSON text
+                    labels = [json.dumps(c, sort_keys=True) for c in choices]
+                    out[key] = json.loads(trial.suggest_categorical(key, labels))
+                else:
+                    out[key] = trial.suggest_categorical(key, choices)
         return out
 
     def config_for(self, values: dict[str, Any]) -> dict[str, Any]:
@@ -179,8 +188,6 @@ def objective_value(space: Space, summary: dict[str, Any], out: Path) -> float:
     cond = summary["conditions"][0]
     if space.objective == "best_mse":
         return float(cond["best_mse_px2"])
-    import json
-
     values = []
     for run_dir in sorted((out / "runs" / cond["name"]).glob("run-*")):
         mse = json.loads((run_dir / "result.json").read_text())["mse_px2"]
