@@ -209,8 +209,7 @@ def test_postgres_two_workers_survive_a_killed_worker(postgres, tmp_path, cache_
         study = optuna.load_study(study_name="pg", storage=postgres)
         running = [t for t in study.get_trials(states=(TrialState.RUNNING,))
                    if t.user_attrs.get("pid") == a.pid]
-        if running:
-            time.sleep(0.5)  # mid-trial
+        if running:  # mid-trial: a trial's shared stages alone take a second or more
             a.send_signal(signal.SIGKILL)
             a.wait()
             killed = running[0].number
