@@ -39,6 +39,8 @@ python_checks() {
   # debug builds are the ones clippy and nextest already made
   export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
   local venv="$CARGO_TARGET_DIR/py-venv"
+  # maturin's build backend runs the `maturin` of the environment by name
+  export PATH="$venv/bin:$PATH"
   step "python: format and clippy (python/, the binding crate)"
   cargo fmt --manifest-path python/Cargo.toml -- --check
   if [ ! -x "$venv/bin/python" ]; then
