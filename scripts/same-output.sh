@@ -7,12 +7,11 @@
 #   scripts/same-output.sh REV            e.g. scripts/same-output.sh HEAD~3
 #   BASE_BIN=path/to/purkinje scripts/same-output.sh   (skip building a revision)
 #
-# `run` with the main job's conditions (small sizes), `babble` and `reservoir inspect` must match
-# byte for byte, but for two things listed, not hidden: the resolved config.toml (a config's
-# spelling may change between versions; it must still parse to the same experiment) and
-# summary.json's wall-clock seconds. The second `run` ("all-learners") must match in every
-# number it writes; its report may word a condition's settings differently, and the report's
-# differing lines are printed for a reader to judge.
+# Every file must match byte for byte, but for three things, listed rather than hidden: the
+# resolved config.toml (a config's spelling may change between versions; it must still parse
+# to the same experiment), summary.json's wall-clock seconds, and the wording of report.md /
+# report.html, whose differing lines are printed for a reader to judge (every number in them
+# comes from the files that must match).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
@@ -152,7 +151,7 @@ for rel in sorted(set(a) | set(b)):
     if x != y:
         if rel.endswith("config.toml"):
             print(f"expected (config spelling): {rel}")
-        elif rel.startswith("all-learners/report."):
+        elif rel.split("/")[-1] in ("report.md", "report.html"):
             print(f"report wording: {rel}")
             if rel.endswith(".md"):
                 import difflib
