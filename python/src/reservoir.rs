@@ -17,6 +17,9 @@ use crate::convert::{Array2Like, err, matrix, options, to_array2, to_py, value_e
 /// spectral radius 0.9, dense), one readout unit each, module k drawn from its own seeded
 /// stream (bit-identical for any thread count).
 ///
+/// `dtype = "f32"` stores the weights and runs the modules in single precision (about twice as
+/// fast; the features come back as float64); "f64", the default, is the thesis's.
+///
 /// `cache` (a folder) makes the build go through the on-disk cache of the modules' spectral
 /// radii (`cache_hit` tells whether it was used), and enables `run_cached`.
 #[pyclass(name = "ESNEnsemble", module = "purkinje")]
@@ -32,7 +35,8 @@ impl PyEsnEnsemble {
     #[new]
     #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (modules = 80, neurons = 1000, leak = 0.5, spectral_radius = 0.9,
-        connectivity = 1.0, inputs = 2, warmup_steps = 8, seed = 0, cache = None))]
+        connectivity = 1.0, inputs = 2, warmup_steps = 8, seed = 0, cache = None,
+        dtype = "f64"))]
     fn new(
         py: Python<'_>,
         modules: usize,
@@ -44,7 +48,9 @@ impl PyEsnEnsemble {
         warmup_steps: usize,
         seed: u64,
         cache: Option<PathBuf>,
+        dtype: &str,
     ) -> PyResult<Self> {
+        let dtype: purkinje_reservoir::Dtype = dtype.parse().map_err(value_err)?;
         let config = EsnEnsembleConfig {
             modules,
             neurons,
@@ -53,6 +59,7 @@ impl PyEsnEnsemble {
             connectivity,
             inputs,
             warmup_steps,
+            dtype,
         };
         let (ensemble, cache_hit) = py
             .detach(|| match &cache {

@@ -85,6 +85,17 @@ def test_esn_shapes_seed_and_errors(cache_dir):
         esn.run_cached(u)
 
 
+def test_esn_dtype_f32_is_close_to_f64_and_bad_dtype_is_named():
+    u = purkinje.scale_inputs(np.c_[np.cos(np.arange(100) / 10), np.sin(np.arange(100) / 10)])
+    f64 = purkinje.ESNEnsemble(modules=3, neurons=50, seed=4).run(u)
+    f32 = purkinje.ESNEnsemble(modules=3, neurons=50, seed=4, dtype="f32").run(u)
+    assert f32.dtype == np.float64 and f32.shape == f64.shape
+    assert not np.array_equal(f32, f64)
+    assert np.abs(f32 - f64).max() < 1e-4
+    with pytest.raises(ValueError, match='"f32" or "f64"'):
+        purkinje.ESNEnsemble(modules=3, neurons=50, dtype="f16")
+
+
 def test_rebasics_and_degree_of_correlation(cache_dir):
     r = purkinje.ReBASICS(modules=6, seed=1, cache=cache_dir)
     f = r.features

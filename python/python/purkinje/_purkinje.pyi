@@ -79,9 +79,10 @@ class ESNEnsemble:
         warmup_steps: int = 8,
         seed: int = 0,
         cache: _Path | None = None,
+        dtype: str = "f64",
     ) -> None: ...
     def run(self, u: _Array) -> _F64:
-        """(T, inputs) scaled to (-1, 1) -> (T, modules) readouts."""
+        """(T, inputs) scaled to (-1, 1) -> (T, modules) readouts (float64 whatever the dtype)."""
     def run_cached(self, u: _Array) -> _F64: ...
     @property
     def config(self) -> dict[str, Any]: ...
