@@ -398,12 +398,8 @@ fn where_run(out: &ExperimentOutput) -> String {
 
 /// One saved movement of a run (`runs/<condition>/run-<r>/step-<k>/*.npy`).
 fn load_step(dir: &Path, condition: &str, run: usize, step: usize) -> Result<SavedStep, String> {
-    files::load_step(&files::run_dir(dir, condition, run), step).map_err(|e| {
-        use std::fmt::Write as _;
-        let mut text = e.to_string();
-        let _ = write!(text, ": {}", e.source);
-        text
-    })
+    files::load_step(&files::run_dir(dir, condition, run), step)
+        .map_err(|e| format!("{e}: {}", e.source))
 }
 
 /// Draws the figures that the run's data supports into `dir/plots/` and adds them to `r`:

@@ -597,15 +597,10 @@ fn run_job(
         if let Some(w) = shared.info.workspace_px {
             lp.set_workspace(w);
         }
-        let mut driver = JobDriver {
-            cx,
-            cond,
-            run,
-            dir: &dir,
-            state_path: &state_path,
-            features,
-            fresh_static: true,
-        };
+        if let Some(Features::Static(m)) = features {
+            lp.set_features(m).map_err(lerr)?;
+        }
+        let mut driver = JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features };
         lp.run(robot, |p| ik.joints(p), &mut driver).map_err(|e| match e {
             RunError::Loop(e) => lerr(e),
             RunError::Driver(e) => e,
@@ -657,7 +652,8 @@ impl RunResult {
 }
 
 /// The loop's hooks inside one job: stop requests before each step, the θ-driven features
-/// refreshed from the last movement, and the step's files and event after it.
+/// refreshed from the last movement (static features are set once before the loop), and the
+/// step's files and event after it.
 struct JobDriver<'a> {
     cx: &'a JobContext<'a>,
     cond: &'a ConditionConfig,
@@ -665,8 +661,6 @@ struct JobDriver<'a> {
     dir: &'a Path,
     state_path: &'a Path,
     features: Option<&'a Features>,
-    /// Static features not yet handed to the loop.
-    fresh_static: bool,
 }
 
 impl JobDriver<'_> {
@@ -698,14 +692,10 @@ impl StepDriver for JobDriver<'_> {
 
     fn features(&mut self, state: &LoopState) -> Result<Option<Matrix>, ExperimentError> {
         match self.features {
-            Some(Features::Static(m)) if self.fresh_static => {
-                self.fresh_static = false;
-                Ok(Some((**m).clone()))
-            }
             Some(Features::Theta { ensemble, scaling }) => {
                 theta_features(ensemble, scaling, self.cx.target, &self.theta(state)).map(Some)
             }
-            _ => Ok(None),
+            Some(Features::Static(_)) | None => Ok(None),
         }
     }
 
