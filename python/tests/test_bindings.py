@@ -294,7 +294,7 @@ def test_two_processes_building_one_cached_reservoir(tmp_path):
 
 def test_ctrl_c_stops_an_experiment_after_the_step_in_progress(tmp_path, cache_dir):
     import _thread
-    import threading
+    import time
 
     cfg = small_config(steps=30)
     cfg["conditions"][0]["loop"]["patience"] = 30
@@ -303,12 +303,16 @@ def test_ctrl_c_stops_an_experiment_after_the_step_in_progress(tmp_path, cache_d
     def on_step(e):
         steps.append(e["step"])
         if e["step"] == 1:
-            threading.Timer(0.01, _thread.interrupt_main).start()
+            # Ctrl-C while step 1's callback runs; sleeping releases the GIL, so the main thread's
+            # poll (every 50 ms) takes the KeyboardInterrupt before the run can start step 2.
+            # (A timer thread here was flaky: on a loaded 2-core machine it fired 10 steps late.)
+            _thread.interrupt_main()
+            time.sleep(1.0)
 
     with pytest.raises(KeyboardInterrupt):
         purkinje.experiment(purkinje.config(cfg), out=tmp_path / "r", cache=cache_dir,
                             on_step=on_step)
-    assert 2 <= len(steps) < 10
+    assert steps == [0, 1]
     state = tmp_path / "r" / "runs" / "recommended" / "run-0" / "state.json"
     assert state.is_file()  # saved: resume=True continues
 
