@@ -489,3 +489,87 @@ fn input_bound_keeps_the_corrected_pixel_inside_the_workspace_box() {
     }
     assert!(bound_ticks > 0);
 }
+
+/// Changes the toy robot's pixel offset before a given step (as the experiment changes the
+/// simulated arm).
+struct ShiftAt {
+    step: usize,
+    offset: Pixel,
+}
+
+impl purkinje_control::cerebellum::StepDriver<Toy> for ShiftAt {
+    type Error = std::convert::Infallible;
+    fn before_step(&mut self, state: &LoopState, robot: &mut Toy) -> Result<(), Self::Error> {
+        if state.step == self.step {
+            robot.pixel_offset = self.offset;
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn a_restarted_loop_re_adapts_to_a_changed_robot_from_its_weights() {
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let config = LoopConfig { paths: Paths::Input, ..fast() };
+    let mut l = run(config, &mut robot);
+    assert!(l.is_done());
+    let pre_best = l.state().best.as_ref().unwrap().mse_px2;
+    let stopped_at = l.state().step;
+    // the robot changes (a new offset) right after the stop; the loop starts again
+    robot.pixel_offset = Pixel::new(-10.0, 25.0);
+    l.restart();
+    assert!(!l.is_done());
+    assert!(l.state().best.is_none());
+    l.run(&mut robot, ik, &mut ()).unwrap();
+    let after: Vec<f64> = mses(&l)[stopped_at..].to_vec();
+    // the first movement after the change plays the old correction on the new offset
+    // (−40, +45 px away from what it learned): an MSE near (40² + 45²)/2
+    assert!((after[0] - 1812.5).abs() < 60.0, "{after:?}");
+    assert!(after.iter().any(|v| *v < 2.0 * pre_best.max(1.0)), "re-adapts: {after:?}");
+    let r = l.state().restart.unwrap();
+    assert_eq!((r.step, r.first_mse_px2), (stopped_at, Some(after[0])));
+    // the step cap counts from the restart: up to max_steps + 1 movements after it
+    assert!(after.len() <= l.config().max_steps + 1, "{}", after.len());
+    // the guard's reference is the first MSE after the change, far above the MLP-only one:
+    // re-adapting from 1812 px² did not count as diverging
+    assert_ne!(l.state().stopped, Some(StopReason::Diverged));
+}
+
+#[test]
+fn a_driver_changes_the_robot_before_the_step_it_names() {
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(5.0, 0.0));
+    // no restart here: a guard far away so the change does not count as diverging
+    let config = LoopConfig {
+        paths: Paths::Input,
+        patience: 20,
+        max_steps: 6,
+        divergence_factor: 1e9,
+        ..fast()
+    };
+    let mut l = CerebellarLoop::new(config, target()).unwrap();
+    l.set_features(&features()).unwrap();
+    l.run(&mut robot, ik, &mut ShiftAt { step: 3, offset: Pixel::new(45.0, 0.0) }).unwrap();
+    let m = mses(&l);
+    assert!((m[0] - 12.5).abs() < 0.1 && m[2] < m[0], "learning the 5 px offset: {m:?}");
+    // a 40 px jump from step 3 on: about 40²/2 px² above what was learned
+    assert!(m[3] > 600.0 && m[3] < 1000.0, "the change hits step 3, not before: {m:?}");
+    assert!(m[4] < m[3], "{m:?}");
+}
+
+#[test]
+fn retarget_keeps_the_weights_and_checks_the_length() {
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let mut l = run(LoopConfig { paths: Paths::Input, ..fast() }, &mut robot);
+    let w = l.state().w.clone();
+    let short = Target::new(target().pos_px[..T / 2].to_vec()).unwrap();
+    let e = l.retarget(short).unwrap_err();
+    assert!(e.to_string().contains("120 ticks, expected 240"), "{e}");
+    // a shifted target: the learned correction (a constant offset) transfers at once
+    let shifted: Vec<Pixel> =
+        target().pos_px.iter().map(|p| Pixel::new(p.x + 8.0, p.y - 6.0)).collect();
+    l.retarget(Target::new(shifted).unwrap()).unwrap();
+    l.restart();
+    assert_eq!(l.state().w, w);
+    let out = l.step(&mut robot, ik).unwrap();
+    assert!(out.log.mse_px2 < 1.0, "zero-shot on the shifted target: {}", out.log.mse_px2);
+}

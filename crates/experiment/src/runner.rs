@@ -678,10 +678,10 @@ impl JobDriver<'_> {
     }
 }
 
-impl StepDriver for JobDriver<'_> {
+impl<R: Robot + ?Sized> StepDriver<R> for JobDriver<'_> {
     type Error = ExperimentError;
 
-    fn before_step(&mut self, state: &LoopState) -> Result<(), ExperimentError> {
+    fn before_step(&mut self, state: &LoopState, _robot: &mut R) -> Result<(), ExperimentError> {
         if self.cx.stop_after.is_some_and(|n| state.step >= n)
             || self.cx.cancel.is_some_and(|c| c.load(Ordering::SeqCst))
         {

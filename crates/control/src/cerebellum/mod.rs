@@ -46,7 +46,7 @@ pub use config::{
     DEFAULT_ILC_SIGMA_TICKS, DEFAULT_LMS_RATE, DEFAULT_MAX_LEAD_TICKS, DEFAULT_RLS_DELTA,
     LEARNER_NAMES, Lead, Learner, LoopConfig, Paths, Schedule, TargetMode,
 };
-pub use state::{Best, LoopState, Phase, StepLog, StopReason, Updated};
+pub use state::{Best, LoopState, Phase, Restart, StepLog, StopReason, Updated};
 
 use crate::workspace::Extent;
 use purkinje_core::units::{CM_PER_PX, CMD_MAX_PCT, CMD_MIN_PCT};
@@ -101,6 +101,14 @@ pub enum LoopError {
     /// A ridge solve failed.
     #[error(transparent)]
     Solve(#[from] SolveError),
+    /// A new target's length differs from the loop's ([`CerebellarLoop::retarget`]).
+    #[error("the new target has {found} ticks, expected {expected} (the loop's target length)")]
+    TargetLength {
+        /// Ticks of the new target.
+        found: usize,
+        /// Ticks of the loop's target.
+        expected: usize,
+    },
     /// A saved ILC table does not fit the target.
     #[error("the saved ILC table has {found} values, expected {expected} (6 × the target's ticks)")]
     IlcTableSize {
@@ -176,13 +184,15 @@ impl<E> From<LoopError> for RunError<E> {
     }
 }
 
-/// What a caller of [`CerebellarLoop::run`] plugs in around the steps.
-pub trait StepDriver {
+/// What a caller of [`CerebellarLoop::run`] plugs in around the steps, on a robot of type `R`.
+pub trait StepDriver<R: ?Sized> {
     /// The hooks' error.
     type Error;
 
-    /// Before every step: an error stops the run here (a stop signal, a step budget).
-    fn before_step(&mut self, _state: &LoopState) -> Result<(), Self::Error> {
+    /// Before every step: an error stops the run here (a stop signal, a step budget); the
+    /// robot is the one the step will play on (a simulated arm can be changed here, before
+    /// step `state.step`).
+    fn before_step(&mut self, _state: &LoopState, _robot: &mut R) -> Result<(), Self::Error> {
         Ok(())
     }
 
@@ -199,7 +209,7 @@ pub trait StepDriver {
 }
 
 /// No hooks: features set beforehand, nothing saved.
-impl StepDriver for () {
+impl<R: ?Sized> StepDriver<R> for () {
     type Error = std::convert::Infallible;
 }
 
@@ -325,6 +335,37 @@ impl CerebellarLoop {
     /// The state (save it after each step to resume).
     pub fn state(&self) -> &LoopState {
         &self.state
+    }
+
+    /// Continues from the current weights as if the loop started again: on a changed robot
+    /// (adaptation) or a new target (transfer, after [`Self::retarget`]). The best, the
+    /// patience counts and the stop are cleared (a stopped loop holds its best weights, and
+    /// goes on from them); the step cap counts from here, and the divergence guard's
+    /// reference becomes the larger of the MLP-only MSE and the first MSE after the restart.
+    /// The weights, the learner's state, the scalings and the lead are kept; step numbers go
+    /// on.
+    pub fn restart(&mut self) {
+        let s = &mut self.state;
+        s.stopped = None;
+        s.best = None;
+        s.steps_since_best = 0;
+        s.phase_since_best = 0;
+        s.restart = Some(Restart { step: s.step, first_mse_px2: None });
+    }
+
+    /// Replaces the target by one of the same length (transfer to a new movement). A readout
+    /// whose features depend on the target (an ESN driven by y_d) needs them set again
+    /// ([`Self::set_features`]; the feature scaling stays the one fitted first); reBASICS's
+    /// pulse-driven features and an ILC table are indexed by tick and carry over as they are.
+    pub fn retarget(&mut self, target: Target) -> Result<(), LoopError> {
+        if target.len() != self.target.len() {
+            return Err(LoopError::TargetLength {
+                found: target.len(),
+                expected: self.target.len(),
+            });
+        }
+        self.target = target;
+        Ok(())
     }
 
     /// True once the loop has stopped.
@@ -499,10 +540,10 @@ impl CerebellarLoop {
     where
         R: Robot + ?Sized,
         F: Fn(Pixel) -> Joints,
-        D: StepDriver + ?Sized,
+        D: StepDriver<R> + ?Sized,
     {
         while !self.is_done() {
-            driver.before_step(&self.state).map_err(RunError::Driver)?;
+            driver.before_step(&self.state, robot).map_err(RunError::Driver)?;
             if let Some(raw) = driver.features(&self.state).map_err(RunError::Driver)? {
                 self.set_features(&raw)?;
             }
@@ -658,12 +699,20 @@ impl CerebellarLoop {
             self.state.steps_since_best += 1;
             self.state.phase_since_best += 1;
         }
-        let mlp_only = self.state.mlp_only_mse_px2.unwrap_or(f64::INFINITY);
-        let stopped = if !eval.finite || (k > 0 && mse > self.config.divergence_factor * mlp_only) {
+        let mut reference = self.state.mlp_only_mse_px2.unwrap_or(f64::INFINITY);
+        let mut since = k;
+        if let Some(r) = &mut self.state.restart {
+            let first = *r.first_mse_px2.get_or_insert(mse);
+            reference = reference.max(first);
+            since = k - r.step;
+        }
+        let stopped = if !eval.finite
+            || (since > 0 && mse > self.config.divergence_factor * reference)
+        {
             Some(StopReason::Diverged)
         } else if self.state.steps_since_best >= self.config.patience {
             Some(StopReason::NoImprovement)
-        } else if k >= self.config.max_steps {
+        } else if since >= self.config.max_steps {
             Some(StopReason::StepCap)
         } else {
             None

@@ -185,6 +185,18 @@ pub struct LoopState {
     pub last_joints_pct: Vec<Joints>,
     /// θ̂ commanded in the last movement.
     pub last_commands: Vec<Joints>,
+    /// Set by [`crate::cerebellum::CerebellarLoop::restart`]: where the loop started again.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restart: Option<Restart>,
+}
+
+/// Where a loop started again (on a changed robot or a new target).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Restart {
+    /// The first step after the restart.
+    pub step: usize,
+    /// Its MSE, px² (the divergence guard's reference from then on; set once played).
+    pub first_mse_px2: Option<f64>,
 }
 
 impl LoopState {
@@ -207,6 +219,7 @@ impl LoopState {
             stopped: None,
             last_joints_pct: Vec::new(),
             last_commands: Vec::new(),
+            restart: None,
         }
     }
 }
