@@ -7,14 +7,14 @@ use purkinje_control::babble::BabbleConfig;
 use purkinje_control::cerebellum::{
     AngleReference, ConfigError, Lead, Learner, LoopConfig, Paths, Schedule,
 };
-use purkinje_control::target::TargetConfig;
+use purkinje_control::target::{NewTarget, TargetConfig};
 use purkinje_ik::MlpConfig;
 use purkinje_reservoir::{EsnEnsembleConfig, RebasicsConfig};
 use serde::{Deserialize, Serialize};
 
 /// The names of the built-in presets ([`ExperimentConfig::preset`]).
-pub const PRESETS: [&str; 6] =
-    ["thesis", "thesis-sensitivity", "thesis-bounds", "full", "variants", "run"];
+pub const PRESETS: [&str; 7] =
+    ["thesis", "thesis-sensitivity", "thesis-bounds", "full", "variants", "run", "transfer"];
 
 /// Adam rates of the `thesis-sensitivity` preset (the thesis's Keras regime otherwise).
 pub const SENSITIVITY_RATES: [f64; 7] = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1];
@@ -175,6 +175,79 @@ pub struct ExperimentConfig {
     /// Welch's t-tests of every condition against this one only (default: every pair).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub compare_to: Option<String>,
+    /// Transfer to new movements after each run ([`TransferConfig`]; the `transfer` preset).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub transfer: Option<TransferConfig>,
+}
+
+/// Transfer to new movements: after each run of each condition on the target, the trained
+/// correction plays every new target without retraining (zero-shot), then trains on it for
+/// `max(report_steps)` steps; the MSE after each of `report_steps` updates is reported beside
+/// the MLP alone's on the same target.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransferConfig {
+    /// The new movements (default: a circle, a figure-eight, the joint sines at 0.75× and
+    /// 1.5× speed, the target shifted by (15, −10) px).
+    pub targets: Vec<NewTarget>,
+    /// After how many training steps on a new target its MSE is reported (default 1, 3, 5).
+    pub report_steps: Vec<usize>,
+}
+
+impl Default for TransferConfig {
+    fn default() -> Self {
+        Self {
+            targets: vec![
+                NewTarget::Circle { scale: 0.8 },
+                NewTarget::FigureEight { scale: 0.8 },
+                NewTarget::Sines { speed: 0.75 },
+                NewTarget::Sines { speed: 1.5 },
+                NewTarget::Shift { dx_px: 15.0, dy_px: -10.0 },
+            ],
+            report_steps: vec![1, 3, 5],
+        }
+    }
+}
+
+impl TransferConfig {
+    /// Training steps run on each new target.
+    pub fn steps(&self) -> usize {
+        self.report_steps.iter().copied().max().unwrap_or(0)
+    }
+
+    fn validate(&self, conditions: &[ConditionConfig]) -> Result<(), ConfigError> {
+        if self.targets.is_empty() {
+            return Err(err("transfer.targets", "[]", "at least one new target"));
+        }
+        let mut names = std::collections::BTreeSet::new();
+        for (i, t) in self.targets.iter().enumerate() {
+            t.validate().map_err(|e| err(format!("transfer.targets[{i}]"), e, "a valid target"))?;
+            if !names.insert(t.name()) {
+                return Err(err(
+                    format!("transfer.targets[{i}]"),
+                    t.name(),
+                    "a target no other transfer target repeats",
+                ));
+            }
+        }
+        if self.report_steps.is_empty() || self.report_steps.iter().any(|&k| k == 0 || k > 50) {
+            return Err(err(
+                "transfer.report_steps",
+                format!("{:?}", self.report_steps),
+                "a non-empty list of step counts in 1–50",
+            ));
+        }
+        if let Some((i, _)) =
+            conditions.iter().enumerate().find(|(_, c)| c.reservoir == ReservoirChoice::EsnTheta)
+        {
+            return Err(err(
+                format!("conditions[{i}].reservoir"),
+                "esn_theta",
+                "rebasics, esn or none with [transfer] (ESN([y_d; θ]) is driven by the last movement)",
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Default for ExperimentConfig {
@@ -298,6 +371,9 @@ impl ExperimentConfig {
         {
             return Err(err("compare_to", name, "the name of one of the [[conditions]]"));
         }
+        if let Some(t) = &self.transfer {
+            t.validate(&self.conditions)?;
+        }
         Ok(())
     }
 
@@ -333,6 +409,7 @@ impl ExperimentConfig {
             "full" => preset_full(runs.unwrap_or(3)),
             "variants" => preset_variants(),
             "run" => preset_run(),
+            "transfer" => preset_transfer(),
             _ => return None,
         })
     }
@@ -374,6 +451,39 @@ pub fn recommended_condition() -> ConditionConfig {
     c
 }
 
+/// The ILC baseline (no reservoir): a per-tick table on the input path with the recommended
+/// condition's lead and gain.
+pub fn ilc_condition() -> ConditionConfig {
+    let mut c = ConditionConfig::new("ilc-input", ReservoirChoice::None, Paths::Input);
+    c.loop_config.learner = Learner::ilc();
+    c.loop_config.lead = Lead::auto();
+    c.loop_config.kappa = 0.5;
+    c
+}
+
+/// The recommended condition's settings on the ESN ensemble driven by y_d.
+pub fn esn_input_condition() -> ConditionConfig {
+    let mut c = recommended_condition();
+    c.name = "esn-input".into();
+    c.reservoir = ReservoirChoice::Esn;
+    c
+}
+
+/// Transfer to new movements ([`TransferConfig::default`]): purkinje's recommended condition
+/// (reBASICS: features indexed by time, whatever the target), the same readout on the ESN
+/// ensemble driven by y_d (features that follow the target), and the ILC baseline (a per-tick
+/// table), 3 runs each, trained on the thesis's target until they stop, then played on each
+/// new target.
+pub fn preset_transfer() -> ExperimentConfig {
+    ExperimentConfig {
+        mlp_only_repeats: 0,
+        conditions: vec![recommended_condition(), esn_input_condition(), ilc_condition()],
+        compare_to: Some("recommended".into()),
+        transfer: Some(TransferConfig::default()),
+        ..base("transfer")
+    }
+}
+
 fn base(name: &str) -> ExperimentConfig {
     ExperimentConfig {
         name: name.into(),
@@ -389,6 +499,7 @@ fn base(name: &str) -> ExperimentConfig {
         reservoirs: Reservoirs::default(),
         conditions: Vec::new(),
         compare_to: None,
+        transfer: None,
     }
 }
 
@@ -496,11 +607,7 @@ pub fn preset_full(runs: usize) -> ExperimentConfig {
             conditions.push(ConditionConfig::new(&format!("{label}-{pl}"), r, p));
         }
     }
-    let mut ilc = ConditionConfig::new("ilc-input", None, Paths::Input);
-    ilc.loop_config.learner = Learner::ilc();
-    ilc.loop_config.lead = Lead::auto();
-    ilc.loop_config.kappa = 0.5;
-    conditions.push(ilc);
+    conditions.push(ilc_condition());
     conditions.push(recommended_condition());
     ExperimentConfig { runs, conditions, ..base("full") }
 }
@@ -533,9 +640,6 @@ pub fn preset_variants() -> ExperimentConfig {
             l.learner = learner;
         }
     };
-    let mut ilc = ConditionConfig::new("ilc-input", ReservoirChoice::None, Paths::Input);
-    ilc.loop_config.learner = Learner::ilc();
-    both_switches(&mut ilc.loop_config);
     let conditions = vec![
         cond("both", Paths::Both, &|_| {}),
         cond("input", Paths::Input, &|_| {}),
@@ -552,7 +656,7 @@ pub fn preset_variants() -> ExperimentConfig {
         cond("recommended-lms", Paths::Input, &learner(Learner::lms())),
         cond("recommended-rls", Paths::Input, &learner(Learner::rls())),
         cond("recommended-hebbian", Paths::Input, &learner(Learner::hebbian())),
-        ilc,
+        ilc_condition(),
     ];
     ExperimentConfig {
         mlp_only_repeats: 0,

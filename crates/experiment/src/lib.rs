@@ -31,3 +31,4 @@ pub mod findings;
 pub mod report;
 pub mod runner;
 pub mod summary;
+pub mod transfer;

@@ -69,13 +69,13 @@ impl RobotSource {
         }
     }
 
-    fn is_simulated(&self) -> bool {
+    pub(crate) fn is_simulated(&self) -> bool {
         matches!(self, Self::Simulated)
     }
 
     /// Runs `f` on the robot: a fresh simulator (warmed up first when `warm_up` holds the
     /// sines), or the shared robot (warmed up the same way).
-    fn with<T>(
+    pub(crate) fn with<T>(
         &self,
         cfg: &ExperimentConfig,
         warm_up: Option<&[Joints]>,
@@ -225,12 +225,12 @@ pub enum ExperimentError {
 /// A boxed cause.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
-fn io<E: Into<BoxError>>(what: impl Into<String>) -> impl FnOnce(E) -> ExperimentError {
+pub(crate) fn io<E: Into<BoxError>>(what: impl Into<String>) -> impl FnOnce(E) -> ExperimentError {
     let what = what.into();
     move |e| ExperimentError::Io { what, source: e.into() }
 }
 
-fn stage<E: Into<BoxError>>(name: &str) -> impl FnOnce(E) -> ExperimentError + '_ {
+pub(crate) fn stage<E: Into<BoxError>>(name: &str) -> impl FnOnce(E) -> ExperimentError + '_ {
     move |e| ExperimentError::Stage { stage: name.into(), source: e.into() }
 }
 
@@ -314,6 +314,8 @@ pub struct ExperimentOutput {
     pub runs: Vec<RunResult>,
     /// Reservoir features of run 0 per kind (for the analyses).
     pub features: Vec<(ReservoirChoice, Arc<Matrix>)>,
+    /// Transfer to new movements (with `[transfer]`): the targets and every run on each.
+    pub transfer: Option<(crate::transfer::TransferTargets, Vec<crate::transfer::TransferRun>)>,
 }
 
 /// The fixed warm-up routine every job starts with: 5 s at home, the joint sines once, 5 s rest.
@@ -431,12 +433,12 @@ fn shared_stage(
 }
 
 /// A reservoir ready for the conditions of one run.
-enum Features {
+pub(crate) enum Features {
     Static(Arc<Matrix>),
     Theta { ensemble: Arc<EsnEnsemble>, scaling: InputScaling },
 }
 
-fn reservoir_seed(cfg: &ExperimentConfig, kind: &str, run: usize) -> u64 {
+pub(crate) fn reservoir_seed(cfg: &ExperimentConfig, kind: &str, run: usize) -> u64 {
     derive_seed(cfg.seeds.reservoir, kind, run as u64)
 }
 
@@ -479,20 +481,8 @@ fn features_for_run(
                     c.modules, c.neurons
                 )));
                 let input = yd_scaling.apply(&yd).map_err(stage("ESN input"))?;
-                let f = match cache {
-                    Some(dir) => {
-                        let (f, e) = EsnEnsemble::features_cached(&c, esn_seed, &input, dir)
-                            .map_err(stage("running the ESN ensemble"))?;
-                        esn_built = e;
-                        f
-                    }
-                    None => {
-                        let e = build_esn(&c, esn_seed, None)?;
-                        let f = e.features(&input).map_err(stage("running the ESN ensemble"))?;
-                        esn_built = Some(e);
-                        f
-                    }
-                };
+                let (f, e) = esn_features(&c, esn_seed, &input, cache)?;
+                esn_built = e;
                 out.push((kind, Features::Static(Arc::new(f))));
             }
             ReservoirChoice::EsnTheta => {
@@ -515,6 +505,25 @@ fn features_for_run(
         }
     }
     Ok(out)
+}
+
+/// The features of the ESN ensemble `c` (seed `seed`) driven by `input`, through the cache
+/// when there is one; the ensemble too when it was built (not on a cache hit).
+pub(crate) fn esn_features(
+    c: &purkinje_reservoir::EsnEnsembleConfig,
+    seed: u64,
+    input: &Matrix,
+    cache: Option<&Path>,
+) -> Result<(Matrix, Option<EsnEnsemble>), ExperimentError> {
+    match cache {
+        Some(dir) => EsnEnsemble::features_cached(c, seed, input, dir)
+            .map_err(stage("running the ESN ensemble")),
+        None => {
+            let e = build_esn(c, seed, None)?;
+            let f = e.features(input).map_err(stage("running the ESN ensemble"))?;
+            Ok((f, Some(e)))
+        }
+    }
 }
 
 /// An ESN ensemble, through the cache when there is one (it keeps the modules' spectral
@@ -553,15 +562,16 @@ fn theta_features(
 pub use crate::files::run_dir;
 
 /// What every job of an experiment shares.
-struct JobContext<'a> {
-    cfg: &'a ExperimentConfig,
-    shared: &'a Shared,
-    target: &'a Target,
-    source: &'a RobotSource,
-    out_dir: &'a Path,
-    stop_after: Option<usize>,
-    cancel: Option<&'a AtomicBool>,
-    events: &'a (dyn Fn(Event) + Sync),
+pub(crate) struct JobContext<'a> {
+    pub(crate) cfg: &'a ExperimentConfig,
+    pub(crate) shared: &'a Shared,
+    pub(crate) target: &'a Target,
+    pub(crate) source: &'a RobotSource,
+    pub(crate) out_dir: &'a Path,
+    pub(crate) stop_after: Option<usize>,
+    pub(crate) cancel: Option<&'a AtomicBool>,
+    pub(crate) events: &'a (dyn Fn(Event) + Sync),
+    pub(crate) cache: Option<&'a Path>,
 }
 
 fn run_job(
@@ -585,7 +595,7 @@ fn run_job(
             let text = std::fs::read_to_string(&state_path).map_err(io("reading state.json"))?;
             let state: LoopState = serde_json::from_str(&text).map_err(io("parsing state.json"))?;
             if source.is_simulated() {
-                replay_steps(robot, &dir, state.step, &cond.loop_config.timing)?;
+                replay_steps(robot, &dir, 0..state.step, &cond.loop_config.timing)?;
             }
             CerebellarLoop::from_state(cond.loop_config.clone(), target.clone(), state)
                 .map_err(lerr)?
@@ -612,15 +622,15 @@ fn run_job(
     Ok(result)
 }
 
-/// Replays the saved commands of the first `steps` steps: on a simulator (deterministic given
-/// its seed) this restores the robot's state exactly.
-fn replay_steps(
-    robot: &mut dyn Robot,
+/// Replays the saved commands of `steps` from a run's folder `dir`: on a simulator
+/// (deterministic given its seed) this restores the robot's state exactly.
+pub(crate) fn replay_steps<R: Robot + ?Sized>(
+    robot: &mut R,
     dir: &Path,
-    steps: usize,
+    steps: std::ops::Range<usize>,
     timing: &MovementTiming,
 ) -> Result<(), ExperimentError> {
-    for k in 0..steps {
+    for k in steps {
         let cmds = files::load_commands(dir, k)?;
         play(robot, &cmds, timing).map_err(stage("replaying a saved step"))?;
     }
@@ -654,13 +664,13 @@ impl RunResult {
 /// The loop's hooks inside one job: stop requests before each step, the θ-driven features
 /// refreshed from the last movement (static features are set once before the loop), and the
 /// step's files and event after it.
-struct JobDriver<'a> {
-    cx: &'a JobContext<'a>,
-    cond: &'a ConditionConfig,
-    run: usize,
-    dir: &'a Path,
-    state_path: &'a Path,
-    features: Option<&'a Features>,
+pub(crate) struct JobDriver<'a> {
+    pub(crate) cx: &'a JobContext<'a>,
+    pub(crate) cond: &'a ConditionConfig,
+    pub(crate) run: usize,
+    pub(crate) dir: &'a Path,
+    pub(crate) state_path: &'a Path,
+    pub(crate) features: Option<&'a Features>,
 }
 
 impl JobDriver<'_> {
@@ -747,6 +757,22 @@ fn run_inner(
     let target = Target::new(shared.target.target_px.clone()).map_err(stage("target"))?;
     let mut runs = Vec::new();
     let mut kept = Vec::new();
+    let cx = JobContext {
+        cfg,
+        shared: &shared,
+        target: &target,
+        source: &opts.robot,
+        out_dir: dir,
+        stop_after: opts.stop_after_steps,
+        cancel: opts.cancel.as_deref(),
+        events,
+        cache: opts.cache_dir.as_deref(),
+    };
+    let transfer_targets = match &cfg.transfer {
+        Some(tc) => Some(crate::transfer::targets_stage(&cx, tc)?),
+        None => None,
+    };
+    let mut transfer_runs = Vec::new();
     for run in 0..cfg.runs {
         let feats = features_for_run(cfg, run, &target, opts.cache_dir.as_deref(), events)?;
         for (kind, f) in &feats {
@@ -757,16 +783,6 @@ fn run_inner(
             }
         }
         events(Event::Stage(format!("training run {} of {}", run + 1, cfg.runs)));
-        let cx = JobContext {
-            cfg,
-            shared: &shared,
-            target: &target,
-            source: &opts.robot,
-            out_dir: dir,
-            stop_after: opts.stop_after_steps,
-            cancel: opts.cancel.as_deref(),
-            events,
-        };
         let job = |c: &ConditionConfig| {
             let f = feats.iter().find(|(k, _)| *k == c.reservoir).map(|(_, f)| f);
             run_job(&cx, c, run, f)
@@ -776,12 +792,20 @@ fn run_inner(
         } else {
             cfg.conditions.iter().map(job).collect()
         };
+        let mut this_run = Vec::new();
         for r in results {
-            runs.push(r?);
+            this_run.push(r?);
         }
+        if let (Some(tc), Some(tt)) = (&cfg.transfer, &transfer_targets) {
+            events(Event::Stage(format!("transfer, run {} of {}", run + 1, cfg.runs)));
+            transfer_runs
+                .extend(crate::transfer::run_transfer(&cx, tc, tt, run, &feats, &this_run)?);
+        }
+        runs.extend(this_run);
     }
     // order: conditions in config order, then runs
     runs.sort_by_key(|r| (cfg.conditions.iter().position(|c| c.name == r.condition), r.run));
     let robot = opts.robot.describe();
-    Ok(ExperimentOutput { config: cfg.clone(), robot, shared, runs, features: kept })
+    let transfer = transfer_targets.map(|t| (t, transfer_runs));
+    Ok(ExperimentOutput { config: cfg.clone(), robot, shared, runs, features: kept, transfer })
 }

@@ -706,17 +706,16 @@ impl CerebellarLoop {
             reference = reference.max(first);
             since = k - r.step;
         }
-        let stopped = if !eval.finite
-            || (since > 0 && mse > self.config.divergence_factor * reference)
-        {
-            Some(StopReason::Diverged)
-        } else if self.state.steps_since_best >= self.config.patience {
-            Some(StopReason::NoImprovement)
-        } else if since >= self.config.max_steps {
-            Some(StopReason::StepCap)
-        } else {
-            None
-        };
+        let stopped =
+            if !eval.finite || (since > 0 && mse > self.config.divergence_factor * reference) {
+                Some(StopReason::Diverged)
+            } else if self.state.steps_since_best >= self.config.patience {
+                Some(StopReason::NoImprovement)
+            } else if since >= self.config.max_steps {
+                Some(StopReason::StepCap)
+            } else {
+                None
+            };
         if stopped.is_none()
             && self.config.paths == Paths::Both
             && self.config.schedule == Schedule::Sequential

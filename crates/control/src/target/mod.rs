@@ -143,12 +143,14 @@ impl Target {
 }
 
 mod record;
+mod shapes;
 
 pub use purkinje_core::metrics::{mean_distance_px, mse_px2};
 pub use record::{
     COMMANDS_PER_LOOP, Closing, RecordError, SINE_AMPLITUDE_PCT, SINE_CENTRE_PCT, TargetConfig,
     TargetRecording, close_loop, play_and_record, record_target, replay_mse, sine_commands,
 };
+pub use shapes::{NewTarget, NewTargetError, sine_commands_at};
 
 #[cfg(test)]
 mod tests {

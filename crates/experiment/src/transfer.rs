@@ -1,0 +1,473 @@
+//! Transfer to new movements ([`TransferConfig`], the `transfer` preset).
+//!
+//! After a condition's run has learned the thesis's target and stopped (holding its best
+//! weights), the same correction plays each new target ([`NewTarget`]) without retraining —
+//! the zero-shot movement — and then trains on it for `max(report_steps)` steps with the
+//! condition's own learner, from those weights (the loop's
+//! [`CerebellarLoop::restart`]). The MLP alone plays each new target once on a fresh,
+//! warmed-up arm: the baseline a correction must beat.
+//!
+//! What can transfer depends on what drives the readout: reBASICS's pulse-driven features are
+//! indexed by time and blind to the target (the correction learned for tick t is applied at
+//! tick t of any movement), an ILC table is per tick too, and the ESN ensemble driven by y_d
+//! sees the new target (its features are recomputed from it, scaled as the thesis target's
+//! were).
+//!
+//! Files: `shared/transfer/targets.json` (the new targets and the MLP alone's MSE on each,
+//! plus one `NAME.csv` per target) and, per condition and run,
+//! `runs/COND/run-R/transfer-NAME/` with the steps, `state.json` and `result.json`. Each job
+//! starts from a fresh simulator that replays the run's saved steps (restoring the arm's state
+//! exactly), so jobs are independent, bit-identical whatever the thread count, and resumable.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use purkinje_analysis::metrics::MeanStd;
+use purkinje_report::doc::fmt_num;
+
+use purkinje_control::cerebellum::{CerebellarLoop, LoopConfig, LoopState, RunError};
+use purkinje_control::movement::{MovementTiming, play};
+use purkinje_control::target::{NewTarget, Target, mse_px2};
+use purkinje_core::io::write_json;
+use purkinje_core::{Joints, Matrix};
+use purkinje_reservoir::InputScaling;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ConditionConfig, ReservoirChoice, TransferConfig};
+use crate::findings::{Finding, Verdict};
+use crate::runner::{
+    Event, ExperimentError, ExperimentOutput, Features, JobContext, JobDriver, RunResult,
+    esn_features, io, replay_steps, reservoir_seed, run_dir, stage,
+};
+
+/// The new targets of an experiment and the MLP alone on each.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TransferTargets {
+    /// One per configured [`NewTarget`], in order.
+    pub targets: Vec<TransferTarget>,
+}
+
+/// One new target.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TransferTarget {
+    /// Its name ([`NewTarget::name`], a folder name).
+    pub name: String,
+    /// Its description.
+    pub label: String,
+    /// The movement, px per tick.
+    pub target: Target,
+    /// The MLP alone's MSE on it (one movement on a fresh, warmed-up arm), px².
+    pub mlp_only_mse_px2: f64,
+}
+
+/// One run of one condition on one new target.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TransferRun {
+    /// Condition.
+    pub condition: String,
+    /// Run.
+    pub run: usize,
+    /// The new target's name.
+    pub target: String,
+    /// MSE per movement on the new target, px²: `[0]` zero-shot (the correction learned on
+    /// the thesis's target), `[k]` after k training steps on the new one.
+    pub mse_px2: Vec<f64>,
+}
+
+/// Builds (or loads) the new targets and plays the MLP alone on each.
+pub(crate) fn targets_stage(
+    cx: &JobContext<'_>,
+    tc: &TransferConfig,
+) -> Result<TransferTargets, ExperimentError> {
+    let dir = cx.out_dir.join("shared").join("transfer");
+    let path = dir.join("targets.json");
+    if path.exists() {
+        let text = std::fs::read_to_string(&path).map_err(io("reading transfer/targets.json"))?;
+        return serde_json::from_str(&text).map_err(io("parsing transfer/targets.json"));
+    }
+    (cx.events)(Event::Stage(format!("{} new targets for transfer", tc.targets.len())));
+    let (cfg, shared) = (cx.cfg, cx.shared);
+    let workspace = shared.info.workspace_px;
+    let made = cx.source.with(cfg, Some(&shared.target.commands), |robot| {
+        let mut made = Vec::new();
+        for nt in &tc.targets {
+            let t = nt
+                .build(cx.target, robot, cfg.target.settle_ticks, workspace.as_ref())
+                .map_err(stage("making a transfer target"))?;
+            made.push((nt, t));
+        }
+        let mut out = Vec::new();
+        for (nt, target) in made {
+            let cmds: Vec<Joints> = target.pos_px.iter().map(|p| shared.ik.joints(*p)).collect();
+            let rec = play(robot, &cmds, &MovementTiming::default())
+                .map_err(stage("the MLP alone on a transfer target"))?;
+            out.push(TransferTarget {
+                name: nt.name(),
+                label: nt.label(),
+                mlp_only_mse_px2: mse_px2(&rec.pos_px, &target.pos_px),
+                target,
+            });
+        }
+        Ok(out)
+    })?;
+    for t in &made {
+        let p = dir.join(format!("{}.csv", t.name));
+        t.target.write_csv(&p).map_err(io(format!("writing {}", p.display())))?;
+    }
+    let targets = TransferTargets { targets: made };
+    write_json(&path, &targets).map_err(io("writing transfer/targets.json"))?;
+    Ok(targets)
+}
+
+/// The transfer jobs of run `run`: every condition × every new target, in parallel on the
+/// simulator, after the run's own jobs (`phase1`, in condition order) finished.
+pub(crate) fn run_transfer(
+    cx: &JobContext<'_>,
+    tc: &TransferConfig,
+    targets: &TransferTargets,
+    run: usize,
+    features: &[(ReservoirChoice, Features)],
+    phase1: &[RunResult],
+) -> Result<Vec<TransferRun>, ExperimentError> {
+    let cfg = cx.cfg;
+    let esn: Vec<Option<Matrix>> =
+        if cfg.conditions.iter().any(|c| c.reservoir == ReservoirChoice::Esn) {
+            (cx.events)(Event::Stage(format!("ESN ensemble on the new targets (run {run})")));
+            targets
+                .targets
+                .iter()
+                .map(|t| esn_on(cx, run, &t.target).map(Some))
+                .collect::<Result<_, _>>()?
+        } else {
+            vec![None; targets.targets.len()]
+        };
+    let jobs: Vec<(usize, usize)> = (0..cfg.conditions.len())
+        .flat_map(|c| (0..targets.targets.len()).map(move |t| (c, t)))
+        .collect();
+    let job = |&(c, t): &(usize, usize)| {
+        let cond = &cfg.conditions[c];
+        let static_features = match cond.reservoir {
+            ReservoirChoice::Esn => esn[t].as_ref(),
+            ReservoirChoice::None => None,
+            kind => features.iter().find(|(k, _)| *k == kind).and_then(|(_, f)| match f {
+                Features::Static(m) => Some(&**m),
+                Features::Theta { .. } => None,
+            }),
+        };
+        let phase1 = phase1.iter().find(|r| r.condition == cond.name).ok_or_else(|| {
+            ExperimentError::Stage {
+                stage: "transfer".into(),
+                source: format!("no result of condition {} run {run}", cond.name).into(),
+            }
+        })?;
+        transfer_job(cx, tc, cond, run, phase1, &targets.targets[t], static_features)
+    };
+    let results: Vec<Result<TransferRun, ExperimentError>> = if cx.source.is_simulated() {
+        jobs.par_iter().map(job).collect()
+    } else {
+        jobs.iter().map(job).collect()
+    };
+    results.into_iter().collect()
+}
+
+/// ESN(y_d)'s features on a new target, its input scaled as the thesis target's was.
+fn esn_on(cx: &JobContext<'_>, run: usize, target: &Target) -> Result<Matrix, ExperimentError> {
+    let cfg = cx.cfg;
+    let scaling = InputScaling::fit(&cx.target.to_matrix()).map_err(stage("input scaling"))?;
+    let input = scaling.apply(&target.to_matrix()).map_err(stage("ESN input"))?;
+    let c = purkinje_reservoir::EsnEnsembleConfig { inputs: 2, ..cfg.reservoirs.esn.clone() };
+    Ok(esn_features(&c, reservoir_seed(cfg, "esn", run), &input, cx.cache)?.0)
+}
+
+fn read_state(path: &Path) -> Result<LoopState, ExperimentError> {
+    let text = std::fs::read_to_string(path).map_err(io(format!("reading {}", path.display())))?;
+    serde_json::from_str(&text).map_err(io(format!("parsing {}", path.display())))
+}
+
+/// One condition's run-`run` correction on one new target.
+fn transfer_job(
+    cx: &JobContext<'_>,
+    tc: &TransferConfig,
+    cond: &ConditionConfig,
+    run: usize,
+    phase1: &RunResult,
+    nt: &TransferTarget,
+    features: Option<&Matrix>,
+) -> Result<TransferRun, ExperimentError> {
+    let base = run_dir(cx.out_dir, &cond.name, run);
+    let dir = base.join(format!("transfer-{}", nt.name));
+    let result_path = dir.join("result.json");
+    if result_path.exists() {
+        let text = std::fs::read_to_string(&result_path).map_err(io("reading result.json"))?;
+        return serde_json::from_str(&text).map_err(io("parsing result.json"));
+    }
+    let steps = tc.steps();
+    let config = LoopConfig { max_steps: steps, patience: steps + 1, ..cond.loop_config.clone() };
+    let lerr = |source| ExperimentError::Loop { condition: cond.name.clone(), run, source };
+    let state_path = dir.join("state.json");
+    let timing = cond.loop_config.timing;
+    let simulated = cx.source.is_simulated();
+    let lp = cx.source.with(cx.cfg, Some(&cx.shared.target.commands), |robot| {
+        if simulated {
+            replay_steps(robot, &base, 0..phase1.steps, &timing)?;
+        }
+        let mut lp = if state_path.exists() {
+            let state = read_state(&state_path)?;
+            if simulated {
+                let from = state.restart.map_or(state.step, |r| r.step);
+                replay_steps(robot, &dir, from..state.step, &timing)?;
+            }
+            CerebellarLoop::from_state(config, nt.target.clone(), state).map_err(lerr)?
+        } else {
+            let state = read_state(&base.join("state.json"))?;
+            let mut lp =
+                CerebellarLoop::from_state(config, cx.target.clone(), state).map_err(lerr)?;
+            lp.retarget(nt.target.clone()).map_err(lerr)?;
+            lp.restart();
+            lp
+        };
+        if let Some(w) = cx.shared.info.workspace_px {
+            lp.set_workspace(w);
+        }
+        if let Some(m) = features {
+            lp.set_features(m).map_err(lerr)?;
+        }
+        let mut driver =
+            JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features: None };
+        let ik = &cx.shared.ik;
+        lp.run(robot, |p| ik.joints(p), &mut driver).map_err(|e| match e {
+            RunError::Loop(e) => lerr(e),
+            RunError::Driver(e) => e,
+        })?;
+        Ok(lp)
+    })?;
+    let s = lp.state();
+    let from = s.restart.map_or(0, |r| r.step);
+    let result = TransferRun {
+        condition: cond.name.clone(),
+        run,
+        target: nt.name.clone(),
+        mse_px2: s.log[from..].iter().map(|l| l.mse_px2).collect(),
+    };
+    write_json(&result_path, &result).map_err(io("writing result.json"))?;
+    Ok(result)
+}
+
+/// The target names of a config, in order (for reports).
+pub fn target_names(tc: &TransferConfig) -> Vec<String> {
+    tc.targets.iter().map(NewTarget::name).collect()
+}
+
+/// One condition on one new target, over its runs (`summary.json`'s `transfer`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TransferSummary {
+    /// Condition.
+    pub condition: String,
+    /// The new target's name.
+    pub target: String,
+    /// The MLP alone on the new target, px².
+    pub mlp_only_mse_px2: f64,
+    /// The condition's best MSE on the thesis's target (mean over runs), px².
+    pub trained_best_mse_px2: f64,
+    /// The first movement on the new target, before any training on it (mean over runs), px².
+    pub zero_shot_mse_px2: f64,
+    /// Its sample std over runs (NaN with one run), px².
+    pub zero_shot_mse_px2_std: f64,
+    /// After k training steps on the new target (k of `report_steps`, as text), mean over
+    /// runs, px².
+    pub mse_after_steps: BTreeMap<String, f64>,
+    /// Their sample std over runs, px².
+    pub mse_after_steps_std: BTreeMap<String, f64>,
+    /// Runs.
+    pub runs: usize,
+}
+
+/// Aggregates the transfer runs: every condition × every new target, in config order.
+pub fn summarize_transfer(out: &ExperimentOutput) -> Vec<TransferSummary> {
+    let (Some(tc), Some((targets, runs))) = (&out.config.transfer, &out.transfer) else {
+        return Vec::new();
+    };
+    let mut rows = Vec::new();
+    for c in &out.config.conditions {
+        let trained: Vec<f64> =
+            out.runs.iter().filter(|r| r.condition == c.name).map(|r| r.best_mse_px2).collect();
+        for t in &targets.targets {
+            let mine: Vec<&TransferRun> =
+                runs.iter().filter(|r| r.condition == c.name && r.target == t.name).collect();
+            let at = |k: usize| -> MeanStd {
+                MeanStd::of(
+                    &mine.iter().filter_map(|r| r.mse_px2.get(k).copied()).collect::<Vec<_>>(),
+                )
+            };
+            let zero = at(0);
+            let mut after = BTreeMap::new();
+            let mut after_std = BTreeMap::new();
+            for &k in &tc.report_steps {
+                let m = at(k);
+                after.insert(k.to_string(), m.mean);
+                after_std.insert(k.to_string(), m.std);
+            }
+            rows.push(TransferSummary {
+                condition: c.name.clone(),
+                target: t.name.clone(),
+                mlp_only_mse_px2: t.mlp_only_mse_px2,
+                trained_best_mse_px2: MeanStd::of(&trained).mean,
+                zero_shot_mse_px2: zero.mean,
+                zero_shot_mse_px2_std: zero.std,
+                mse_after_steps: after,
+                mse_after_steps_std: after_std,
+                runs: mine.len(),
+            });
+        }
+    }
+    rows
+}
+
+/// The keys of the transfer findings, in [`check_transfer`]'s order.
+pub const TRANSFER_FINDING_KEYS: [&str; 5] = [
+    "ilc_table_does_not_transfer",
+    "time_indexed_readout_does_not_transfer",
+    "yd_driven_readout_transfers",
+    "few_steps_beat_the_mlp",
+    "shift_transfers",
+];
+
+const NOT_IN_THESIS: &str = "not tested in the thesis";
+
+/// The first condition of the experiment with reservoir `kind`.
+fn first_with(out: &ExperimentOutput, kind: ReservoirChoice) -> Option<&ConditionConfig> {
+    out.config.conditions.iter().find(|c| c.reservoir == kind)
+}
+
+fn is_shift(name: &str) -> bool {
+    name == "shift"
+}
+
+/// `(target, zero-shot or after-k, MLP alone)` of `condition` on the targets `pick` keeps.
+fn pairs(
+    rows: &[TransferSummary],
+    condition: &str,
+    after: Option<usize>,
+    pick: impl Fn(&str) -> bool,
+) -> Vec<(String, f64, f64)> {
+    rows.iter()
+        .filter(|r| r.condition == condition && pick(&r.target))
+        .map(|r| {
+            let v = match after {
+                None => r.zero_shot_mse_px2,
+                Some(k) => r.mse_after_steps.get(&k.to_string()).copied().unwrap_or(f64::NAN),
+            };
+            (r.target.clone(), v, r.mlp_only_mse_px2)
+        })
+        .collect()
+}
+
+/// Holds when every pair satisfies `ok(value, mlp)`; the text lists each.
+fn verdict_all(pairs: &[(String, f64, f64)], ok: impl Fn(f64, f64) -> bool) -> (Verdict, String) {
+    if pairs.is_empty() || pairs.iter().any(|(_, v, m)| !v.is_finite() || !m.is_finite()) {
+        return (Verdict::NotTested, "no finite MSE on the targets it needs".into());
+    }
+    let text = pairs
+        .iter()
+        .map(|(t, v, m)| format!("{t} {} vs MLP {} px²", fmt_num(*v, 0), fmt_num(*m, 0)))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let holds = pairs.iter().all(|(_, v, m)| ok(*v, *m));
+    (if holds { Verdict::Holds } else { Verdict::DoesNotHold }, text)
+}
+
+fn finding(
+    key: &'static str,
+    claim: &'static str,
+    rule: &'static str,
+    cond: Option<&ConditionConfig>,
+    eval: impl FnOnce(&str) -> (Verdict, String),
+) -> Finding {
+    let (verdict, measured) = match cond {
+        Some(c) => {
+            let (v, text) = eval(&c.name);
+            (v, format!("{}: {text}", c.name))
+        }
+        None => (Verdict::NotTested, "the condition it needs was not run".into()),
+    };
+    Finding { key, claim, thesis: NOT_IN_THESIS, rule, measured, verdict }
+}
+
+/// The transfer findings, each a fixed rule on the measured means (decided before any run,
+/// never tuned): what transfers and what does not.
+pub fn check_transfer(out: &ExperimentOutput, rows: &[TransferSummary]) -> Vec<Finding> {
+    let k = out.config.transfer.as_ref().map_or(0, TransferConfig::steps);
+    let learning: Vec<&ConditionConfig> = out.config.conditions.iter().collect();
+    let not_shift = |t: &str| !is_shift(t);
+    vec![
+        finding(
+            TRANSFER_FINDING_KEYS[0],
+            "A per-tick ILC table does not transfer to a new movement",
+            "the ILC condition's zero-shot MSE is at least the MLP alone's on every new target \
+             but the shift",
+            first_with(out, ReservoirChoice::None),
+            |c| verdict_all(&pairs(rows, c, None, not_shift), |v, m| v >= m),
+        ),
+        finding(
+            TRANSFER_FINDING_KEYS[1],
+            "A readout on time-indexed features (reBASICS) does not transfer either",
+            "the first reBASICS condition's zero-shot MSE is at least the MLP alone's on every \
+             new target but the shift",
+            first_with(out, ReservoirChoice::Rebasics),
+            |c| verdict_all(&pairs(rows, c, None, not_shift), |v, m| v >= m),
+        ),
+        finding(
+            TRANSFER_FINDING_KEYS[2],
+            "A readout driven by y_d (the ESN ensemble) transfers without retraining",
+            "the first ESN(y_d) condition's zero-shot MSE is below the MLP alone's on every new \
+             target",
+            first_with(out, ReservoirChoice::Esn),
+            |c| verdict_all(&pairs(rows, c, None, |_| true), |v, m| v < m),
+        ),
+        {
+            let mut measured = Vec::new();
+            let mut verdicts = Vec::new();
+            for c in &learning {
+                let (v, text) = verdict_all(&pairs(rows, &c.name, Some(k), |_| true), |v, m| v < m);
+                verdicts.push(v);
+                measured.push(format!("{}: {text}", c.name));
+            }
+            let verdict = if verdicts.is_empty() || verdicts.contains(&Verdict::NotTested) {
+                Verdict::NotTested
+            } else if verdicts.iter().all(|v| *v == Verdict::Holds) {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            };
+            Finding {
+                key: TRANSFER_FINDING_KEYS[3],
+                claim: "A few training steps on the new movement beat the MLP alone",
+                thesis: NOT_IN_THESIS,
+                rule: "every condition's MSE after the last reported step is below the MLP \
+                       alone's on every new target",
+                measured: measured.join(" · "),
+                verdict,
+            }
+        },
+        {
+            let mut measured = Vec::new();
+            let mut all = Vec::new();
+            for c in &learning {
+                let p = pairs(rows, &c.name, None, is_shift);
+                measured.push(format!("{}: {}", c.name, verdict_all(&p, |v, m| v < m).1));
+                all.extend(p);
+            }
+            let (verdict, _) = verdict_all(&all, |v, m| v < m);
+            Finding {
+                key: TRANSFER_FINDING_KEYS[4],
+                claim: "A correction learned on the target still helps on the target shifted",
+                thesis: NOT_IN_THESIS,
+                rule: "every condition's zero-shot MSE on the shifted target is below the MLP \
+                       alone's",
+                measured: measured.join(" · "),
+                verdict,
+            }
+        },
+    ]
+}
