@@ -65,16 +65,21 @@ pub fn ball_view(geometry: &ArmGeometry, camera: &CameraParams, q_pct: &Joints) 
         camera.cx_px + camera.focal_px * p[0] / depth_m,
         camera.cy_px - camera.focal_px * p[1] / depth_m,
     );
-    let in_image = pixel.x >= 0.0
-        && pixel.y >= 0.0
-        && pixel.x < f64::from(camera.width_px)
-        && pixel.y < f64::from(camera.height_px);
+    let in_image = in_image(camera, pixel);
     BallView {
         pixel,
         radius_px: camera.focal_px * camera.ball_radius_mm / 1000.0 / depth_m,
         depth_mm: depth_m * 1000.0,
         in_image,
     }
+}
+
+/// Whether `pixel` lies inside the camera's image.
+pub fn in_image(camera: &CameraParams, pixel: Pixel) -> bool {
+    pixel.x >= 0.0
+        && pixel.y >= 0.0
+        && pixel.x < f64::from(camera.width_px)
+        && pixel.y < f64::from(camera.height_px)
 }
 
 #[cfg(test)]

@@ -17,6 +17,9 @@
 //! - [`mod@file`]: arm description files (`ARM.toml`), complete and checked, with provenance.
 //! - [`params`]: every parameter, with units and defaults ([`SimArmParams`]).
 //! - [`sim`]: the plant and the [`Robot`](purkinje_core::Robot) implementation.
+//! - [`perturb`]: changes to the arm in the middle of a run ([`Change`], applied by
+//!   [`SimArm::set_changes`]): a load, a tool, a moved camera, a stickier or slower joint, a
+//!   slow drift, another arm description.
 //! - [`sensor`]: the 100 Hz sensory stream and the host's moving-average filter.
 //! - [`step`]: step responses (`purkinje sim step`).
 //!
@@ -26,6 +29,7 @@
 pub mod file;
 pub mod kinematics;
 pub mod params;
+pub mod perturb;
 pub mod pid;
 pub mod sensor;
 pub mod sim;
@@ -37,5 +41,6 @@ pub use params::{
     ArmGeometry, CameraParams, DepthParams, JointParams, ParamError, SensorParams, SimArmParams,
     WanderParams, WarmupParams,
 };
+pub use perturb::{Change, PerturbError};
 pub use pid::{AffettoPid, PidGains};
 pub use sim::SimArm;

@@ -18,6 +18,10 @@
 //! Gravity (kPa), with α β γ δ the J1–J4 angles and `lever = (L1 + L2 cos δ)/(L1 + L2)`:
 //! J1 `G1·sin α·lever`, J2 `G2·sin β·cos α·lever`, J3 `G3·sin γ·sin δ`, J4 `G4·sin(δ + β)`.
 //!
+//! With a load at the hand ([`Change::Load`], see [`crate::perturb`]) the load term grows by
+//! `G_load,i = k_i·m·g·∂h_y/∂θ_i` (h the hand, y up, θ_i in rad; `k_i` converts N·m to kPa
+//! from the joint's own G_i), evaluated with the arm's gravity.
+//!
 //! `w(t) = max(0.2, 1 + σ·OU(t))` is the slowly wandering sliding gain (loop-to-loop
 //! variability acting only while a joint slides); `cold ∈ [0, 1]` grows at rest
 //! (`d cold/dt = (1 − cold)/τ_cool`) and decays with travel (`× exp(−|dq|/D_warm)`): the
@@ -33,6 +37,16 @@
 //! unless [`Robot::step_tracking`] gives one), as affctrllib does. The plant advances by
 //! `substeps_per_tick` fine steps while the sensors sample, and the tick ends with the filtered
 //! angles and a camera frame.
+//!
+//! # Perturbations ([`SimArm::set_changes`])
+//!
+//! The arm can be changed while it runs ([`crate::perturb`] writes out each change): a load at
+//! the hand (the gravity term above), a tool (the ball at `L2 + d` along the forearm), a moved
+//! camera (`pixel' = c + R(roll)·(pixel − c) + shift` before the noise), one joint's friction
+//! and lag (`F_s, F_c, τ, T_d` scaled; a new dead time rebuilds that joint's delay ring, filled
+//! with the last valve commands), a drift of every joint's bias and friction, or another arm
+//! description. The changes act on the nominal arm (as built, after the jitter); the state is
+//! kept. An arm never changed runs bit for bit as before, and so does one changed at amount 0.
 
 use purkinje_core::seed::{ChaCha8Rng, derive_seed, rng};
 use purkinje_core::units::TICK_S;
@@ -41,7 +55,8 @@ use rand::RngExt as _;
 use rand_distr::StandardNormal;
 
 use crate::kinematics::{self, BallView};
-use crate::params::{JointParams, ParamError, SimArmParams};
+use crate::params::{ArmGeometry, JointParams, ParamError, SimArmParams};
+use crate::perturb::{self, Change, ImageMap, Nominal, PerturbError};
 use crate::pid::{AffettoPid, VALVE_MAX_KPA, VALVE_MIN_KPA};
 use crate::sensor::MovingAverage;
 
@@ -57,9 +72,20 @@ const GRAVITY_EVERY: u64 = 4;
 /// The simulated Affetto arm (see the module documentation for the model).
 #[derive(Debug, Clone)]
 pub struct SimArm {
+    /// The parameters in effect (the nominal ones unless an arm swap is set).
     params: SimArmParams,
-    /// Per-joint parameters after the per-robot jitter.
+    /// Per-joint parameters in effect (after the per-robot jitter and the changes).
     joints: [JointParams; N_JOINTS],
+    /// The arm as built, which the changes act on.
+    nominal: Nominal,
+    /// The changes in effect, with their amounts.
+    changes: Vec<(Change, f64)>,
+    /// Load coefficients per joint, kPa per m of `∂h_y/∂θ_i` (`None`: no load).
+    load: Option<[f64; N_JOINTS]>,
+    /// Tool offset along the forearm, in m.
+    tool_m: f64,
+    /// The camera changes (`None`: none).
+    image: Option<ImageMap>,
     pid: AffettoPid,
     dt: f64,
     q: [f64; N_JOINTS],
@@ -156,16 +182,14 @@ impl SimArm {
         params.validate()?;
         let mut rng_params = rng(derive_seed(seed, "sim.params", 0));
         let mut joints = params.joints;
+        // per joint: drive gain, friction, gravity, pressure lag
+        let mut jitter = [[1.0; 4]; N_JOINTS];
         if params.param_jitter > 0.0 {
-            for j in &mut joints {
+            for (j, factors) in joints.iter_mut().zip(&mut jitter) {
                 let mut f =
                     || (1.0 + params.param_jitter * normal(&mut rng_params)).clamp(0.5, 1.5);
-                j.drive_gain *= f();
-                let fr = f();
-                j.static_friction_kpa *= fr;
-                j.sliding_friction_kpa *= fr;
-                j.gravity_kpa *= f();
-                j.pressure_tau_s *= f();
+                *factors = [f(), f(), f(), f()];
+                perturb::apply_jitter(j, factors);
             }
         }
         let dt = params.plant_dt_s();
@@ -176,6 +200,11 @@ impl SimArm {
         Ok(SimArm {
             pid: AffettoPid::new(params.pid_gains, params.stiffness_kpa),
             joints,
+            nominal: Nominal { params: params.clone(), joints, jitter },
+            changes: Vec::new(),
+            load: None,
+            tool_m: 0.0,
+            image: None,
             dt,
             q: home.0,
             v: [0.0; N_JOINTS],
@@ -211,14 +240,66 @@ impl SimArm {
         }
     }
 
-    /// The parameters this arm was built with (before the per-robot jitter).
+    /// The parameters in effect (before the per-robot jitter): those it was built with,
+    /// unless [`SimArm::set_changes`] swapped the arm's description.
     pub fn params(&self) -> &SimArmParams {
         &self.params
     }
 
-    /// The per-joint parameters in effect (after the per-robot jitter).
+    /// The parameters this arm was built with (before the per-robot jitter).
+    pub fn nominal_params(&self) -> &SimArmParams {
+        &self.nominal.params
+    }
+
+    /// The per-joint parameters in effect (after the per-robot jitter and the changes).
     pub fn joint_params(&self) -> &[JointParams; N_JOINTS] {
         &self.joints
+    }
+
+    /// The per-joint parameters as built (after the per-robot jitter, without changes).
+    pub fn nominal_joint_params(&self) -> &[JointParams; N_JOINTS] {
+        &self.nominal.joints
+    }
+
+    /// Applies `changes`, each at its amount `a ∈ [0, 1]` (0 nominal, 1 the full change; see
+    /// [`crate::perturb`] for what each does and how they compose), to the nominal arm (as
+    /// built, after its per-robot jitter), replacing whatever an earlier call set; `&[]`
+    /// restores the nominal arm. The state (angles, velocities, pressures, the PID's sums,
+    /// the random streams, the coldness) is kept: the change happens under a running arm.
+    /// The gravity term follows within 4 fine steps (it is re-evaluated as often as always).
+    ///
+    /// Errors, with the arm left as it was: an invalid change (naming the key), an amount
+    /// outside [0, 1] or not finite, a fractional amount for an arm swap, an arm swap that
+    /// is unresolved, a second arm swap, or one with another `substeps_per_tick` or
+    /// `sensor.rate_hz`, a tool offset putting the ball behind the elbow.
+    pub fn set_changes(&mut self, changes: &[(Change, f64)]) -> Result<(), PerturbError> {
+        let eff = perturb::effective(&self.nominal, changes)?;
+        self.pid.gains = eff.params.pid_gains;
+        self.pid.stiffness_kpa = eff.params.stiffness_kpa;
+        self.wander_rho = (-TICK_S / eff.params.wander.tau_s).exp();
+        let dt = self.dt;
+        for i in 0..N_JOINTS {
+            let jp = &eff.joints[i];
+            self.breakaway_steps[i] = (jp.breakaway_s / dt).round() as u32;
+            let len = (jp.dead_time_s / dt).round() as usize;
+            if len != self.delay[i].len() {
+                self.delay[i] = vec![self.last_valves[i]; len];
+                self.delay_idx[i] = 0;
+            }
+        }
+        self.params = eff.params;
+        self.joints = eff.joints;
+        self.load = eff.load;
+        self.tool_m = eff.tool_m;
+        self.image = eff.image;
+        self.changes.clear();
+        self.changes.extend_from_slice(changes);
+        Ok(())
+    }
+
+    /// The changes in effect, with their amounts (empty: the nominal arm).
+    pub fn changes(&self) -> &[(Change, f64)] {
+        &self.changes
     }
 
     /// Duration of one fine plant step, in s.
@@ -336,9 +417,31 @@ impl SimArm {
         Joints(out)
     }
 
-    /// What the camera sees of the ball, without noise.
+    /// The geometry of the tracked ball: the arm's, with a tool's offset on the forearm.
+    fn ball_geometry(&self) -> ArmGeometry {
+        let g = self.params.geometry;
+        if self.tool_m == 0.0 {
+            g
+        } else {
+            ArmGeometry { forearm_m: g.forearm_m + self.tool_m, ..g }
+        }
+    }
+
+    /// The tracked ball's centre (with a tool's offset), noise-free, in the camera's frame
+    /// (x right, y up, z toward the camera), in m.
+    pub fn ball_position_m(&self) -> [f64; 3] {
+        kinematics::ball_position_m(&self.ball_geometry(), &Joints(self.q))
+    }
+
+    /// What the camera sees of the ball, without noise (after the camera changes).
     pub fn ball_view(&self) -> BallView {
-        kinematics::ball_view(&self.params.geometry, &self.params.camera, &Joints(self.q))
+        let camera = &self.params.camera;
+        let mut view = kinematics::ball_view(&self.ball_geometry(), camera, &Joints(self.q));
+        if let Some(map) = &self.image {
+            view.pixel = map.apply(view.pixel, camera);
+            view.in_image = kinematics::in_image(camera, view.pixel);
+        }
+        view
     }
 
     /// One camera frame: the detected ball centre (noisy; `None` when lost or outside the
@@ -515,12 +618,19 @@ impl SimArm {
         let lever = (g.upper_arm_m + g.forearm_m * cd) / (g.upper_arm_m + g.forearm_m);
         let (sa, ca) = a.sin_cos();
         let j = &self.joints;
-        [
+        let mut out = [
             j[0].gravity_kpa * sa * lever,
             j[1].gravity_kpa * b.sin() * ca * lever,
             j[2].gravity_kpa * c.sin() * sd,
             j[3].gravity_kpa * (d + b).sin(),
-        ]
+        ];
+        if let Some(coef) = &self.load {
+            let grad = perturb::hand_height_gradient([a, b, c, d], g.upper_arm_m, g.forearm_m);
+            for i in 0..N_JOINTS {
+                out[i] += coef[i] * grad[i];
+            }
+        }
+        out
     }
 }
 
