@@ -748,3 +748,447 @@ mod tests {
         assert!((got.y - cam.cy_px - want[1] - 1.0).abs() < 1e-9);
     }
 }
+
+/// [`crate::SimArm::set_changes`] on a running arm.
+#[cfg(test)]
+mod arm_tests {
+    use super::*;
+    use crate::SimArm;
+    use crate::kinematics;
+    use crate::params::ArmGeometry;
+    use crate::step::{StepConfig, step_response};
+    use purkinje_core::{Joints, Observation, Robot};
+
+    const SEED: u64 = 3;
+
+    fn rampable() -> Vec<Change> {
+        vec![
+            Change::Load { mass_kg: 0.3, upper_arm_kg: 0.5, forearm_kg: 0.4 },
+            Change::Tool { offset_cm: 5.0 },
+            Change::Camera { shift_px: [10.0, -5.0], roll_deg: 2.0 },
+            Change::Joint { joint: 4, friction: 2.0, lag: 1.5 },
+            Change::Drift { bias_kpa: 5.0, friction_log_sigma: 0.2, seed: 7 },
+        ]
+    }
+
+    /// A lifting posture away from home.
+    const LIFTED: Joints = Joints([70.0, 85.0, 50.0, 85.0]);
+
+    /// 200 ticks of a slow sweep; `at` calls `set` before tick `at`.
+    fn run(arm: &mut SimArm, at: usize, set: &dyn Fn(&mut SimArm)) -> Vec<(Observation, [u64; 8])> {
+        (0..200)
+            .map(|k| {
+                if k == at {
+                    set(arm);
+                }
+                let t = k as f64 / 30.0;
+                let amp = [20.0, 25.0, -15.0, 30.0];
+                let c = Joints(std::array::from_fn(|i| 50.0 + amp[i] * (0.7 * t).sin()));
+                let o = arm.step(c).unwrap();
+                let (q, v) = (arm.true_joints_pct(), arm.true_velocity_pct_s());
+                let bits =
+                    std::array::from_fn(
+                        |i| if i < 4 { q[i].to_bits() } else { v[i - 4].to_bits() },
+                    );
+                (o, bits)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn amount_zero_is_the_nominal_arm_bit_for_bit() {
+        let nominal = run(&mut SimArm::default_with_seed(SEED), 0, &|_| {});
+        let mut kinds = rampable();
+        let mut other = SimArmParams::default();
+        other.geometry.forearm_m = 0.25;
+        kinds.push(Change::Arm { file: None, sim: Some(Box::new(other)) });
+        for change in kinds {
+            for at in [0, 60] {
+                let changes = [(change.clone(), 0.0)];
+                let got = run(&mut SimArm::default_with_seed(SEED), at, &|arm| {
+                    arm.set_changes(&changes).unwrap();
+                });
+                assert!(got == nominal, "{} from tick {at}", change.label());
+            }
+        }
+    }
+
+    #[test]
+    fn clearing_the_changes_restores_the_nominal_arm() {
+        let nominal = run(&mut SimArm::default_with_seed(SEED), 0, &|_| {});
+        let mut other = SimArmParams::default();
+        other.geometry.forearm_m = 0.25;
+        other.pid_gains[0].kp = 2.0;
+        let mut all: Vec<(Change, f64)> = rampable().into_iter().map(|c| (c, 1.0)).collect();
+        all.push((Change::Arm { file: None, sim: Some(Box::new(other)) }, 1.0));
+        // set and cleared before the first tick: the nominal run bit for bit
+        let got = run(&mut SimArm::default_with_seed(SEED), 0, &|arm| {
+            arm.set_changes(&all).unwrap();
+            assert_eq!(arm.changes().len(), all.len());
+            arm.set_changes(&[]).unwrap();
+        });
+        assert!(got == nominal);
+        // cleared mid-run: the parameters are the nominal ones again
+        let mut arm = SimArm::default_with_seed(SEED);
+        arm.set_changes(&all).unwrap();
+        arm.hold(LIFTED, 30).unwrap();
+        assert_ne!(arm.joint_params(), arm.nominal_joint_params());
+        assert_ne!(arm.params(), arm.nominal_params());
+        arm.set_changes(&[]).unwrap();
+        assert!(arm.changes().is_empty());
+        assert_eq!(arm.joint_params(), arm.nominal_joint_params());
+        assert_eq!(arm.params(), arm.nominal_params());
+        let p = arm.params().clone();
+        let q = arm.true_joints_pct();
+        assert_eq!(arm.ball_view(), kinematics::ball_view(&p.geometry, &p.camera, &q));
+    }
+
+    /// Mean noise-free image y of the ball after holding `LIFTED` for 3 s, over 4 robots.
+    fn held_pixel_y(mass_kg: f64) -> f64 {
+        let mut sum = 0.0;
+        for seed in 0..4 {
+            let mut arm = SimArm::default_with_seed(seed);
+            if mass_kg > 0.0 {
+                let load = Change::Load { mass_kg, upper_arm_kg: 0.5, forearm_kg: 0.4 };
+                arm.set_changes(&[(load, 1.0)]).unwrap();
+            }
+            arm.hold(LIFTED, 90).unwrap();
+            sum += arm.ball_view().pixel.y;
+        }
+        sum / 4.0
+    }
+
+    #[test]
+    fn a_load_lowers_the_held_pixel_and_more_mass_lowers_it_more() {
+        let y: Vec<f64> = [0.0, 0.3, 1.0, 2.0].map(held_pixel_y).to_vec();
+        eprintln!("held pixel y for 0, 0.3, 1, 2 kg: {y:?}");
+        assert!(y[1] > y[0] + 2.0, "{y:?}");
+        assert!(y[2] > y[1] && y[3] > y[2], "{y:?}");
+    }
+
+    #[test]
+    fn a_tool_moves_the_ball_along_the_forearm() {
+        let mut arm = SimArm::default_with_seed(SEED);
+        arm.hold(LIFTED, 30).unwrap();
+        let p = arm.params().clone();
+        let q = arm.true_joints_pct();
+        let before = arm.ball_position_m();
+        let elbow = kinematics::ball_position_m(&ArmGeometry { forearm_m: 0.0, ..p.geometry }, &q);
+        let l2 = p.geometry.forearm_m;
+        let unit: [f64; 3] = std::array::from_fn(|k| (before[k] - elbow[k]) / l2);
+        for (offset_cm, amount) in [(5.0, 1.0), (-8.0, 1.0), (15.0, 0.5)] {
+            arm.set_changes(&[(Change::Tool { offset_cm }, amount)]).unwrap();
+            let after = arm.ball_position_m();
+            let d = amount * offset_cm / 100.0;
+            for k in 0..3 {
+                assert!((after[k] - before[k] - d * unit[k]).abs() < 1e-12, "{offset_cm} cm");
+            }
+            // the camera sees the moved ball
+            let depth = p.camera.distance_m - after[2];
+            let x = p.camera.cx_px + p.camera.focal_px * after[0] / depth;
+            let y = p.camera.cy_px - p.camera.focal_px * after[1] / depth;
+            let view = arm.ball_view();
+            assert!((view.pixel.x - x).abs() < 1e-9 && (view.pixel.y - y).abs() < 1e-9);
+        }
+        // gravity's lever stays nominal: a tool alone leaves the trajectory of the joints
+        let mut a = SimArm::default_with_seed(SEED);
+        let mut b = SimArm::default_with_seed(SEED);
+        b.set_changes(&[(Change::Tool { offset_cm: 10.0 }, 1.0)]).unwrap();
+        for _ in 0..60 {
+            assert_eq!(a.step(LIFTED).unwrap().joints_pct, b.step(LIFTED).unwrap().joints_pct);
+        }
+        assert_ne!(a.ball_view(), b.ball_view());
+    }
+
+    #[test]
+    fn a_camera_change_shifts_and_rotates_the_noise_free_pixel() {
+        let mut arm = SimArm::default_with_seed(SEED);
+        arm.hold(LIFTED, 30).unwrap();
+        let cam = arm.params().camera;
+        let before = arm.ball_view();
+        let camera = |dx, dy, r| Change::Camera { shift_px: [dx, dy], roll_deg: r };
+        arm.set_changes(&[(camera(10.0, -5.0, 0.0), 1.0)]).unwrap();
+        let after = arm.ball_view();
+        assert_eq!(after.pixel.x, before.pixel.x + 10.0);
+        assert_eq!(after.pixel.y, before.pixel.y - 5.0);
+        assert_eq!((after.depth_mm, after.radius_px), (before.depth_mm, before.radius_px));
+        arm.set_changes(&[(camera(10.0, -5.0, 0.0), 0.5)]).unwrap();
+        assert_eq!(arm.ball_view().pixel.x, before.pixel.x + 5.0);
+        // a roll turns the pixel about the principal point
+        let (dx, dy) = (before.pixel.x - cam.cx_px, before.pixel.y - cam.cy_px);
+        for roll in [30.0, -12.5] {
+            arm.set_changes(&[(camera(0.0, 0.0, roll), 1.0)]).unwrap();
+            let p = arm.ball_view().pixel;
+            let (s, c) = f64::to_radians(roll).sin_cos();
+            assert!((p.x - (cam.cx_px + c * dx - s * dy)).abs() < 1e-9);
+            assert!((p.y - (cam.cy_px + s * dx + c * dy)).abs() < 1e-9);
+        }
+        // in_image is judged after the change (at home the ball is 154 px above the bottom)
+        let mut arm = SimArm::default_with_seed(SEED);
+        arm.hold(Joints::home(), 30).unwrap();
+        let before = arm.ball_view();
+        assert!(before.in_image);
+        let (w, h) = (f64::from(cam.width_px), f64::from(cam.height_px));
+        let (x, y) = (before.pixel.x, before.pixel.y);
+        // the shortest way out of the image
+        let shift = [[w - x + 1.0, 0.0], [-x - 1.0, 0.0], [0.0, h - y + 1.0], [0.0, -y - 1.0]]
+            .into_iter()
+            .min_by(|a, b| (a[0].abs() + a[1].abs()).total_cmp(&(b[0].abs() + b[1].abs())))
+            .unwrap_or_default();
+        assert!(shift.iter().all(|s| s.abs() <= MAX_SHIFT_PX), "{shift:?}");
+        arm.set_changes(&[(camera(shift[0], shift[1], 0.0), 1.0)]).unwrap();
+        assert!(!arm.ball_view().in_image);
+        for _ in 0..30 {
+            assert_eq!(arm.step(Joints::home()).unwrap().pixel, None);
+        }
+        // the noisy frames follow the shifted view
+        arm.set_changes(&[(camera(-20.0, 30.0, 0.0), 1.0)]).unwrap();
+        let mut mean = [0.0; 2];
+        let mut n = 0.0;
+        for _ in 0..60 {
+            if let Some(p) = arm.step(Joints::home()).unwrap().pixel {
+                let v = arm.ball_view().pixel;
+                mean[0] += p.x - v.x;
+                mean[1] += p.y - v.y;
+                n += 1.0;
+            }
+        }
+        assert!(mean.iter().all(|m| (m / n).abs() < 0.5), "{mean:?}");
+    }
+
+    fn j4_step(changes: &[(Change, f64)], from_pct: f64, to_pct: f64) -> crate::step::StepResponse {
+        let mut arm = SimArm::default_with_seed(SEED);
+        arm.set_changes(changes).unwrap();
+        let config = StepConfig { joint: 4, from_pct, to_pct, ..StepConfig::default() };
+        step_response(&mut arm, &config).unwrap()
+    }
+
+    /// Seconds from the step until the joint has moved 0.5 % of range (`None`: never).
+    fn first_movement_s(r: &crate::step::StepResponse) -> Option<f64> {
+        r.trace.iter().find(|s| (s.true_pct - r.start_pct).abs() > 0.5).map(|s| s.t_s)
+    }
+
+    #[test]
+    fn a_stickier_or_slower_joint_responds_worse() {
+        // a 20 % step: the PID's push (3.4 kPa per %) clears the nominal friction, not × 3
+        let sticky = Change::Joint { joint: 4, friction: 3.0, lag: 1.0 };
+        let nominal = j4_step(&[], 40.0, 60.0);
+        let stuck = j4_step(&[(sticky, 1.0)], 40.0, 60.0);
+        let (t0, t_stuck) = (first_movement_s(&nominal), first_movement_s(&stuck));
+        eprintln!(
+            "J4 step 40→60 %: final error {:.2} % nominal, {:.2} % friction ×3; first movement \
+             {t0:?} s, {t_stuck:?} s",
+            nominal.final_error_pct, stuck.final_error_pct
+        );
+        assert!(stuck.final_error_pct > nominal.final_error_pct + 2.0);
+        assert!(t_stuck.is_none_or(|t| t > t0.unwrap_or(f64::MAX)), "{t_stuck:?} vs {t0:?}");
+        // the default 25→75 % step: lag × 2 delays the first movement
+        let slow = Change::Joint { joint: 4, friction: 1.0, lag: 2.0 };
+        let (nominal, slow) = (j4_step(&[], 25.0, 75.0), j4_step(&[(slow, 1.0)], 25.0, 75.0));
+        let (t0, t_slow) = (first_movement_s(&nominal), first_movement_s(&slow));
+        eprintln!("J4 step 25→75 %: first movement {t0:?} s nominal, {t_slow:?} s lag ×2");
+        let (t0, t_slow) = (t0.unwrap_or(f64::MAX), t_slow.unwrap_or(f64::MAX));
+        assert!(t_slow > t0 + 0.05 && t_slow < 1.0, "{t_slow} vs {t0}");
+        // lag ×2 doubles the dead time: the ring is one dead time longer
+        let mut arm = SimArm::default_with_seed(SEED);
+        let nominal_dead = arm.joint_params()[3].dead_time_s;
+        arm.set_changes(&[(Change::Joint { joint: 4, friction: 3.0, lag: 2.0 }, 0.5)]).unwrap();
+        let (j, n) = (arm.joint_params()[3], arm.nominal_joint_params()[3]);
+        assert_eq!(j.static_friction_kpa, n.static_friction_kpa * 2.0);
+        assert_eq!(j.sliding_friction_kpa, n.sliding_friction_kpa * 2.0);
+        assert_eq!(j.dead_time_s, nominal_dead * 1.5);
+        assert_eq!(j.pressure_tau_s, n.pressure_tau_s * 1.5);
+        assert_eq!(arm.joint_params()[..3], arm.nominal_joint_params()[..3]);
+    }
+
+    #[test]
+    fn a_drift_moves_bias_and_friction_deterministically() {
+        let drift = |seed| Change::Drift { bias_kpa: 10.0, friction_log_sigma: 0.3, seed };
+        let mut a = SimArm::default_with_seed(SEED);
+        let mut b = SimArm::default_with_seed(SEED);
+        a.set_changes(&[(drift(5), 1.0)]).unwrap();
+        b.set_changes(&[(drift(5), 1.0)]).unwrap();
+        assert_eq!(a.joint_params(), b.joint_params());
+        let n = *a.nominal_joint_params();
+        let full = *a.joint_params();
+        for i in 0..N_JOINTS {
+            assert_ne!(full[i].bias_kpa, n[i].bias_kpa);
+            assert_ne!(full[i].static_friction_kpa, n[i].static_friction_kpa);
+            let ratio = full[i].static_friction_kpa / n[i].static_friction_kpa;
+            let ratio_sliding = full[i].sliding_friction_kpa / n[i].sliding_friction_kpa;
+            assert!((ratio - ratio_sliding).abs() < 1e-12);
+        }
+        // halfway: half the bias change, the square root of the friction factor
+        a.set_changes(&[(drift(5), 0.5)]).unwrap();
+        for i in 0..N_JOINTS {
+            let (h, f) = (a.joint_params()[i], full[i]);
+            assert!((h.bias_kpa - n[i].bias_kpa - 0.5 * (f.bias_kpa - n[i].bias_kpa)).abs() < 1e-9);
+            let half = h.static_friction_kpa / n[i].static_friction_kpa;
+            let whole = f.static_friction_kpa / n[i].static_friction_kpa;
+            assert!((half * half - whole).abs() < 1e-9);
+        }
+        b.set_changes(&[(drift(6), 1.0)]).unwrap();
+        assert_ne!(b.joint_params(), &full);
+    }
+
+    #[test]
+    fn an_arm_swap_behaves_like_the_other_arm() {
+        let mut other = SimArmParams::default();
+        other.geometry.forearm_m = 0.24;
+        other.geometry.shoulder_m = [-0.05, 0.2, 0.02];
+        other.camera.focal_px = 1600.0;
+        other.joints[1].static_friction_kpa = 40.0;
+        other.pid_gains[3].kp = 4.0;
+        let mut arm = SimArm::default_with_seed(SEED);
+        arm.hold(LIFTED, 30).unwrap();
+        let swap = Change::Arm { file: None, sim: Some(Box::new(other.clone())) };
+        arm.set_changes(&[(swap.clone(), 1.0)]).unwrap();
+        let q = arm.true_joints_pct();
+        assert_eq!(arm.ball_view(), kinematics::ball_view(&other.geometry, &other.camera, &q));
+        // its joints carry this robot's jitter: those of the other arm built with this seed
+        let built = SimArm::new(other.clone(), SEED).unwrap();
+        assert_eq!(arm.joint_params(), built.joint_params());
+        assert_eq!(arm.params(), &other);
+        assert_eq!(arm.pid_mut().gains, other.pid_gains);
+        // a fractional amount, another rate, an unresolved file are errors naming the key
+        let err = arm.set_changes(&[(swap.clone(), 0.5)]).unwrap_err();
+        assert!(matches!(err, PerturbError::NotRampable { .. }), "{err}");
+        let mut fast = other.clone();
+        fast.substeps_per_tick = 20;
+        let err = arm
+            .set_changes(&[(Change::Arm { file: None, sim: Some(Box::new(fast)) }, 1.0)])
+            .unwrap_err();
+        assert!(err.to_string().contains("sim.substeps_per_tick"), "{err}");
+        let mut slow = other.clone();
+        slow.sensor.rate_hz = 50.0;
+        let err = arm
+            .set_changes(&[(Change::Arm { file: None, sim: Some(Box::new(slow)) }, 1.0)])
+            .unwrap_err();
+        assert!(err.to_string().contains("sim.sensor.rate_hz"), "{err}");
+        let unresolved = Change::Arm { file: Some("other.toml".into()), sim: None };
+        let err = arm.set_changes(&[(unresolved, 1.0)]).unwrap_err();
+        assert!(matches!(err, PerturbError::Unresolved(_)), "{err}");
+        let err = arm.set_changes(&[(swap.clone(), 1.0), (swap, 1.0)]).unwrap_err();
+        assert!(matches!(err, PerturbError::TwoArms { index: 1 }), "{err}");
+        // the failed calls left the swap in place
+        assert_eq!(arm.params(), &other);
+    }
+
+    #[test]
+    fn bad_amounts_are_errors_and_leave_the_arm_as_it_was() {
+        let mut arm = SimArm::default_with_seed(SEED);
+        let load = Change::Load { mass_kg: 0.3, upper_arm_kg: 0.5, forearm_kg: 0.4 };
+        arm.set_changes(&[(load.clone(), 0.5)]).unwrap();
+        for bad in [-0.1, 1.5, f64::NAN, f64::INFINITY] {
+            let err = arm.set_changes(&[(load.clone(), 1.0), (load.clone(), bad)]).unwrap_err();
+            assert!(matches!(err, PerturbError::Amount { index: 1, .. }), "{err}");
+            assert!(err.to_string().contains("load 0.3 kg"), "{err}");
+        }
+        let bad = Change::Load { mass_kg: 5.0, upper_arm_kg: 0.5, forearm_kg: 0.4 };
+        let err = arm.set_changes(&[(bad, 1.0)]).unwrap_err();
+        assert!(err.to_string().starts_with("mass_kg"), "{err}");
+        assert_eq!(arm.changes(), &[(load, 0.5)]);
+        // two tools beyond the elbow of the forearm
+        let tool = Change::Tool { offset_cm: -10.0 };
+        let err = arm.set_changes(&[(tool.clone(), 1.0), (tool, 1.0)]).unwrap_err();
+        assert!(err.to_string().contains("offset_cm"), "{err}");
+    }
+
+    #[test]
+    fn changes_compose() {
+        let load = Change::Load { mass_kg: 0.5, upper_arm_kg: 0.5, forearm_kg: 0.4 };
+        let camera = Change::Camera { shift_px: [15.0, 0.0], roll_deg: 0.0 };
+        let mut loaded = SimArm::default_with_seed(SEED);
+        loaded.set_changes(&[(load.clone(), 1.0)]).unwrap();
+        let mut both = SimArm::default_with_seed(SEED);
+        both.set_changes(&[(load, 1.0), (camera, 1.0)]).unwrap();
+        loaded.hold(LIFTED, 60).unwrap();
+        both.hold(LIFTED, 60).unwrap();
+        assert_eq!(loaded.true_joints_pct(), both.true_joints_pct());
+        assert_eq!(both.ball_view().pixel.x, loaded.ball_view().pixel.x + 15.0);
+        // two joint changes multiply
+        let j = Change::Joint { joint: 2, friction: 2.0, lag: 1.0 };
+        both.set_changes(&[(j.clone(), 1.0), (j, 1.0)]).unwrap();
+        let n = both.nominal_joint_params()[1].static_friction_kpa;
+        assert_eq!(both.joint_params()[1].static_friction_kpa, n * 4.0);
+    }
+
+    mod property {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn change() -> impl Strategy<Value = (Change, f64)> {
+            let amount = 0.0..=1.0f64;
+            prop_oneof![
+                (0.01..=MAX_LOAD_KG, 0.05..=MAX_SEGMENT_KG, 0.05..=MAX_SEGMENT_KG, amount.clone())
+                    .prop_map(|(m, u, f, a)| (
+                        Change::Load { mass_kg: m, upper_arm_kg: u, forearm_kg: f },
+                        a
+                    )),
+                (TOOL_RANGE_CM[0]..=TOOL_RANGE_CM[1], amount.clone())
+                    .prop_map(|(d, a)| (Change::Tool { offset_cm: d }, a)),
+                (
+                    -MAX_SHIFT_PX..=MAX_SHIFT_PX,
+                    -MAX_SHIFT_PX..=MAX_SHIFT_PX,
+                    -MAX_ROLL_DEG..=MAX_ROLL_DEG,
+                    amount.clone()
+                )
+                    .prop_map(|(dx, dy, r, a)| (
+                        Change::Camera { shift_px: [dx, dy], roll_deg: r },
+                        a
+                    )),
+                (1..=N_JOINTS, 0.25..=4.0f64, 0.25..=4.0f64, amount.clone())
+                    .prop_map(|(j, f, l, a)| (Change::Joint { joint: j, friction: f, lag: l }, a)),
+                (0.0..=MAX_DRIFT_BIAS_KPA, 0.0..=MAX_DRIFT_LOG_SIGMA, any::<u64>(), amount)
+                    .prop_map(|(b, s, seed, a)| (
+                        Change::Drift { bias_kpa: b, friction_log_sigma: s, seed },
+                        a
+                    )),
+                (0.1..0.3f64, 1000.0..2000.0f64, any::<bool>()).prop_map(|(l2, f, on)| {
+                    let mut sim = SimArmParams::default();
+                    sim.geometry.forearm_m = l2;
+                    sim.camera.focal_px = f;
+                    (Change::Arm { file: None, sim: Some(Box::new(sim)) }, f64::from(u8::from(on)))
+                }),
+            ]
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+            #[test]
+            fn any_valid_change_keeps_the_arm_finite_and_commands_in_range(
+                seed in any::<u64>(),
+                changes in prop::collection::vec(change(), 1..4),
+                commands in prop::collection::vec(prop::array::uniform4(-50.0f64..150.0), 1..60),
+                switch_at in 0usize..60,
+            ) {
+                // one arm swap at most per list
+                let mut seen_arm = false;
+                let changes: Vec<(Change, f64)> = changes
+                    .into_iter()
+                    .filter(|(c, _)| !matches!(c, Change::Arm { .. }) || !std::mem::replace(&mut seen_arm, true))
+                    .collect();
+                let mut arm = SimArm::default_with_seed(seed);
+                for (k, c) in commands.iter().enumerate() {
+                    if k == switch_at.min(commands.len() - 1) {
+                        prop_assert!(arm.set_changes(&changes).is_ok());
+                    }
+                    let o = arm.step(Joints(*c)).unwrap();
+                    let cmd = arm.last_command();
+                    prop_assert!(cmd.0.iter().all(|v| (5.0..=95.0).contains(v)), "{cmd:?}");
+                    prop_assert!(o.joints_pct.is_finite());
+                    prop_assert!(o.pixel.is_none_or(|p| p.x.is_finite() && p.y.is_finite()));
+                    prop_assert!(o.depth_mm.is_none_or(f64::is_finite));
+                    prop_assert!(arm.true_joints_pct().0.iter().all(|v| (0.0..=100.0).contains(v)));
+                    prop_assert!(arm.true_velocity_pct_s().is_finite());
+                    let p = arm.chamber_pressures_kpa();
+                    prop_assert!(p.iter().flatten().all(|v| v.is_finite()));
+                    let view = arm.ball_view();
+                    prop_assert!(view.pixel.x.is_finite() && view.pixel.y.is_finite());
+                    prop_assert!(arm.coldness().iter().all(|v| (0.0..=1.0).contains(v)));
+                }
+            }
+        }
+    }
+}
