@@ -55,12 +55,12 @@ use std::path::{Path, PathBuf};
 
 use purkinje_core::seed::{derive_seed, rng};
 use purkinje_core::{N_JOINTS, Pixel};
+use rand::RngExt as _;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::file::{ArmFile, ArmFileError};
 use crate::params::{CameraParams, JointParams, ParamError, SimArmParams};
-use rand::RngExt as _;
 
 /// Standard gravity, in m/s².
 pub const G_M_S2: f64 = 9.81;
