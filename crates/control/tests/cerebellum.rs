@@ -573,3 +573,19 @@ fn retarget_keeps_the_weights_and_checks_the_length() {
     let out = l.step(&mut robot, ik).unwrap();
     assert!(out.log.mse_px2 < 1.0, "zero-shot on the shifted target: {}", out.log.mse_px2);
 }
+
+#[test]
+fn regression_a_saved_state_holding_nan_reads_back() {
+    // serde_json writes NaN as null; an online learner's steps (no batch fit: NaN losses) and
+    // a stopped loop's last step could be saved but not read back, so such runs could not be
+    // resumed, nor could a stopped run be continued (adaptation, transfer).
+    let mut robot = Toy::new(0, Joints::splat(0.0), Pixel::new(30.0, -20.0));
+    let cfg = LoopConfig { paths: Paths::Input, learner: Learner::lms(), ..fast() };
+    let l = run(cfg, &mut robot);
+    assert!(l.state().log.iter().any(|s| s.fit_loss_before.is_nan()));
+    let json = serde_json::to_string(l.state()).unwrap();
+    assert!(json.contains("null"));
+    let back: LoopState = serde_json::from_str(&json).unwrap();
+    assert_eq!(serde_json::to_string(&back).unwrap(), json);
+    assert!(back.log[0].fit_loss_before.is_nan());
+}

@@ -193,6 +193,12 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), IoE
     write_atomic(path, text.as_bytes())
 }
 
+/// Serde `deserialize_with` for an `f64` that may be NaN or infinite: serde_json writes those
+/// as `null`, which reads back as NaN (without it a saved state holding a NaN cannot be read).
+pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

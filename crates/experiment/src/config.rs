@@ -188,7 +188,7 @@ pub struct ExperimentConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct TransferConfig {
     /// The new movements (default: a circle, a figure-eight, the joint sines at 0.75× and
-    /// 1.5× speed, the target shifted by (15, −10) px).
+    /// 1.5× speed, the target shifted by (−15, 15) px).
     pub targets: Vec<NewTarget>,
     /// After how many training steps on a new target its MSE is reported (default 1, 3, 5).
     pub report_steps: Vec<usize>,
@@ -202,7 +202,7 @@ impl Default for TransferConfig {
                 NewTarget::FigureEight { scale: 0.8 },
                 NewTarget::Sines { speed: 0.75 },
                 NewTarget::Sines { speed: 1.5 },
-                NewTarget::Shift { dx_px: 15.0, dy_px: -10.0 },
+                NewTarget::Shift { dx_px: -15.0, dy_px: 15.0 },
             ],
             report_steps: vec![1, 3, 5],
         }

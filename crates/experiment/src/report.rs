@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use purkinje_analysis::metrics::MeanStd;
 use purkinje_analysis::{metrics, spectrum};
 use purkinje_control::cerebellum::{AngleReference, Learner, LoopConfig, Paths};
 use purkinje_control::readout::{Init, Units};
@@ -11,7 +12,7 @@ use purkinje_core::N_JOINTS;
 use purkinje_core::units::TICK_HZ;
 use purkinje_report::doc::{fmt_count_mean, fmt_mean_std, fmt_num, fmt_p};
 use purkinje_report::{
-    ConditionCurves, Figure, Report, ReportError, Table, Thesis, VsTable, figures,
+    ConditionCurves, Figure, Report, ReportError, Section, Table, Thesis, VsTable, figures,
 };
 
 use crate::config::THESIS_CONDITIONS;
@@ -21,6 +22,7 @@ use crate::runner::ExperimentOutput;
 use crate::summary::{
     ConditionSummary, Summary, curves_for, findings_input, main_thesis_group, thesis_groups,
 };
+use crate::transfer::check_transfer;
 
 /// The readout's regime in words (`raw, Glorot, Adam 1e-3 ε̂ 1e-7, bias`).
 fn regime(l: &LoopConfig) -> String {
@@ -341,7 +343,61 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
     if !s.sensitivity.is_empty() {
         sensitivity_section(&mut r, s);
     }
+    if !s.transfer.is_empty() {
+        transfer_section(&mut r, out, s);
+    }
     r
+}
+
+/// Transfer to new movements (`summary.transfer`) and its findings.
+fn transfer_section(r: &mut Report, out: &ExperimentOutput, s: &Summary) {
+    let Some(tc) = &out.config.transfer else { return };
+    let sec = r.section("Transfer to new movements");
+    sec.paragraph(
+        "Each condition's correction, learned on the thesis's target until its stopping rule,          played on each new movement without retraining (zero-shot), then trained on it. MSE          px², mean ± std over runs; the MLP alone played each new target once.",
+    );
+    if let Some((targets, _)) = &out.transfer {
+        sec.list(targets.targets.iter().map(|t| format!("{}: {}", t.name, t.label)));
+    }
+    let mut head = vec![
+        "condition".to_string(),
+        "target".to_string(),
+        "MLP alone".to_string(),
+        "zero-shot".to_string(),
+    ];
+    head.extend(tc.report_steps.iter().map(|k| format!("after {k}")));
+    let mut t = Table::new("MSE px² on each new target", head);
+    for row in &s.transfer {
+        let ms = |m: f64, sd: f64| fmt_mean_std(&MeanStd { mean: m, std: sd, n: row.runs }, 0);
+        let mut cells = vec![
+            row.condition.clone(),
+            row.target.clone(),
+            fmt_num(row.mlp_only_mse_px2, 0),
+            ms(row.zero_shot_mse_px2, row.zero_shot_mse_px2_std),
+        ];
+        for k in &tc.report_steps {
+            let key = k.to_string();
+            let m = row.mse_after_steps.get(&key).copied().unwrap_or(f64::NAN);
+            let sd = row.mse_after_steps_std.get(&key).copied().unwrap_or(f64::NAN);
+            cells.push(ms(m, sd));
+        }
+        t.push_row(cells);
+    }
+    sec.table(t);
+    findings_table(
+        sec,
+        "Transfer findings (rules fixed before any run)",
+        check_transfer(out, &s.transfer),
+    );
+}
+
+/// A table of findings: claim, rule, this run, verdict.
+fn findings_table(sec: &mut Section, caption: &str, findings: Vec<crate::findings::Finding>) {
+    let mut t = Table::new(caption, ["finding", "rule", "this run", "verdict"]);
+    for f in findings {
+        t.push_row([f.claim.to_string(), f.rule.to_string(), f.measured, f.verdict.text().into()]);
+    }
+    sec.table(t);
 }
 
 /// The thesis's findings per Adam rate (`summary.sensitivity`).

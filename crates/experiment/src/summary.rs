@@ -18,6 +18,7 @@ use crate::findings::{FindingsInput, check_findings};
 
 use crate::config::{ExperimentConfig, ReservoirChoice, THESIS_CONDITIONS};
 use crate::runner::{ExperimentOutput, RunResult};
+use crate::transfer::{TransferSummary, check_transfer, summarize_transfer};
 
 /// One condition over its runs.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -134,6 +135,12 @@ pub struct Summary {
     /// runs them at two or more rates, e.g. `thesis-sensitivity`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub sensitivity: Vec<Sensitivity>,
+    /// Transfer to new movements, every condition × every new target (with `[transfer]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub transfer: Vec<TransferSummary>,
+    /// The transfer findings' verdicts by key ("holds", "does not hold", "not tested").
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub transfer_findings: BTreeMap<String, String>,
     /// Wall-clock seconds of the whole command (not part of any result file compared for
     /// determinism).
     pub seconds: f64,
@@ -395,6 +402,15 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
         );
     }
     let sensitivity = sensitivity(out, &conditions);
+    let transfer = summarize_transfer(out);
+    let transfer_findings = if transfer.is_empty() {
+        BTreeMap::new()
+    } else {
+        check_transfer(out, &transfer)
+            .into_iter()
+            .map(|f| (f.key.to_string(), f.verdict.text().to_string()))
+            .collect()
+    };
     Summary {
         name: cfg.name.clone(),
         robot: out.robot.clone(),
@@ -410,6 +426,8 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
         mlp_only_repeats_mse_px2: out.shared.info.mlp_only_repeats_mse_px2.clone(),
         tests,
         sensitivity,
+        transfer,
+        transfer_findings,
         seconds,
     }
 }

@@ -2,6 +2,7 @@
 //! run resumes at the next one) and what each step reports ([`StepLog`]).
 
 use purkinje_core::Joints;
+use purkinje_core::io::f64_or_nan;
 use serde::{Deserialize, Serialize};
 
 use crate::readout::{ANGLE_ROWS, AdamState, FeatureScaling, N_OUT, OutputScaling, PX_ROWS, Rls};
@@ -54,22 +55,29 @@ impl Updated {
     }
 }
 
-/// One training step's numbers (one row of a run's `steps.csv`).
+/// One training step's numbers (one row of a run's `steps.csv`). Its numbers may be NaN
+/// (no update, no best yet): JSON holds those as `null`, read back as NaN.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepLog {
     /// Training step (0 = the MLP alone).
     pub step: usize,
     /// numpy `mean((y_a − y_d)²)` in px².
+    #[serde(deserialize_with = "f64_or_nan")]
     pub mse_px2: f64,
     /// √MSE in px.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub rmse_px: f64,
     /// √MSE in cm.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub rmse_cm: f64,
     /// Mean Euclidean distance per point in px.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub mean_distance_px: f64,
     /// RMS of e_θ over the movement, in %.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub angle_rms_pct: f64,
     /// Best MSE so far (this step included).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub best_mse_px2: f64,
     /// True when this step set a new best.
     pub is_best: bool,
@@ -86,18 +94,23 @@ pub struct StepLog {
     #[serde(default)]
     pub bound_pct_ticks: usize,
     /// Largest |c_y| applied (after any bound), px.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub max_correction_px: f64,
     /// Largest |c_θ| applied (after any bound), %.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub max_correction_pct: f64,
     /// The lead δ used for this step's update.
     pub lead_ticks: usize,
     /// Outputs updated after this movement.
     pub updated: Updated,
     /// Fit loss (normalised MSE, mean over updated rows) before the update.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub fit_loss_before: f64,
     /// Fit loss after the update.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub fit_loss_after: f64,
     /// Fit loss of the ridge solution (λ = ridge_lambda) for comparison (NaN when not computed).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub ridge_loss: f64,
 }
 

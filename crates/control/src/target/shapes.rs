@@ -15,9 +15,10 @@
 //!               loop; the pixels of the last T ticks are the target (no loop closing)
 //! ```
 //!
-//! The circle and the figure-eight stay inside the target's bounding box for `s ≤ 1`, so
-//! inside the babbled workspace when the target is; a shift or a sine recording can leave it,
-//! which [`NewTarget::build`] reports as an error naming the target.
+//! The circle and the figure-eight stay inside the target's bounding box for `s ≤ 1`; a
+//! shift or a sine recording can leave the box of the babbled workspace and the target (the
+//! region the MLP already faces), which [`NewTarget::build`] reports as an error naming the
+//! target.
 
 use purkinje_core::{Joints, Pixel, Robot};
 use serde::{Deserialize, Serialize};
@@ -76,9 +77,10 @@ pub enum NewTargetError {
         /// What is allowed.
         expected: &'static str,
     },
-    /// The new target leaves the babbled workspace (the MLP's training domain).
+    /// The new target leaves the box of the babbled workspace (the MLP's training domain)
+    /// and the thesis target.
     #[error(
-        "{label} reaches ({x:.0}, {y:.0}) px, outside the babbled workspace x {x0:.0}–{x1:.0}, y {y0:.0}–{y1:.0} px"
+        "{label} reaches ({x:.0}, {y:.0}) px, outside the babbled workspace and the target (x {x0:.0}–{x1:.0}, y {y0:.0}–{y1:.0} px)"
     )]
     OutsideWorkspace {
         /// The target's label.
@@ -157,7 +159,7 @@ impl NewTarget {
 
     /// The new target, as long as `base` (the thesis target); the sines are recorded on
     /// `robot` after settling `settle_ticks` at their first command. Every point must lie
-    /// inside `workspace` (when given).
+    /// inside the bounding box of `workspace` (when given) and `base`.
     pub fn build<R: Robot + ?Sized>(
         &self,
         base: &Target,
@@ -181,7 +183,13 @@ impl NewTarget {
                 seen[seen.len() - n..].to_vec()
             }
         };
-        if let Some(w) = workspace
+        // the box the MLP is asked to cover anyway: the babbled workspace and the thesis
+        // target (whose sines reach a little beyond the held babbling poses)
+        let allowed = workspace.and_then(|w| {
+            let corners = [Pixel::new(w.min_x_px, w.min_y_px), Pixel::new(w.max_x_px, w.max_y_px)];
+            Extent::of(corners.into_iter().chain(base.pos_px.iter().copied()))
+        });
+        if let Some(w) = &allowed
             && let Some(p) = points.iter().find(|p| !inside(w, p))
         {
             return Err(NewTargetError::OutsideWorkspace {
@@ -298,7 +306,8 @@ mod tests {
         let nt = NewTarget::Shift { dx_px: 20.0, dy_px: -15.0 };
         let t = nt.build(&b, &mut NoRobot, 0, None).unwrap();
         assert_eq!(t.pos_px[33], Pixel::new(b.pos_px[33].x + 20.0, b.pos_px[33].y - 15.0));
-        let w = Extent::of([Pixel::new(150.0, 50.0), Pixel::new(430.0, 350.0)]).unwrap();
+        // the allowed box: the workspace's and the target's (x 200–400, y 100–300)
+        let w = Extent::of([Pixel::new(250.0, 50.0), Pixel::new(430.0, 350.0)]).unwrap();
         assert!(nt.build(&b, &mut NoRobot, 0, Some(&w)).is_ok());
         let far = NewTarget::Shift { dx_px: 50.0, dy_px: 0.0 };
         let e = far.build(&b, &mut NoRobot, 0, Some(&w)).unwrap_err().to_string();
