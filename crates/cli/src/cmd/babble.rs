@@ -19,7 +19,8 @@ pub struct Args {
     #[arg(long, value_name = "N", default_value_t = 2000)]
     pub points: usize,
     /// uniform: Algorithm 1 (random 5–95 %, hold 2 s, read the last second); step: Tan et
-    /// al.'s 3–10 % steps; continuous: smooth random movement recorded every tick.
+    /// al.'s 3–10 % steps; continuous: smooth random movement recorded every tick; goal: goal
+    /// babbling (Rolf et al. 2010), goals along paths in the image, Algorithm 1's holds.
     #[arg(long, value_name = "MODE", default_value_t = BabbleMode::Uniform)]
     pub mode: BabbleMode,
     /// Dataset folder to write (dataset.csv, dataset.npy, babble.json).

@@ -1,6 +1,6 @@
 //! Motor babbling on any [`Robot`]: gather (joint command → end-effector pixel) samples.
 //!
-//! Three [`BabbleMode`]s:
+//! Four [`BabbleMode`]s:
 //!
 //! - [`BabbleMode::Uniform`], Algorithm 1 (thesis §4.2): every joint gets a uniform random
 //!   command in 5–95 %, held for 2 s (60 ticks); the sample is the last valid detection of
@@ -14,6 +14,16 @@
 //!   segment, so the arm never settles), and every tick is recorded; the same home-and-rest
 //!   every 50 × 60 ticks (100 s). The samples are consecutive ticks, the sequences the
 //!   open/closed-loop mappings (eq. 2.2–2.3) need.
+//! - [`BabbleMode::Goal`], goal babbling (Rolf, Steil & Gienger 2010): goals move along
+//!   straight paths `x*_i = x*_s + (i/L)(x*_e − x*_s)` between points drawn uniformly in a
+//!   goal box in the image; the command is the online inverse estimate plus a slowly varying
+//!   linear perturbation, `q = clamp(g(x*) + e₀ + A(2u* − 1), 5, 95)`, where `g` is a
+//!   local-linear map on radial-basis units over the box; each reached pixel `x` trains
+//!   `g(x) ← g(x) + η w (q − g(x))` with the weight
+//!   `w = ½(1 + cos ∠(Δx*, Δx)) · r/(r + r̄)`, `r = ‖Δx‖/‖Δq‖` (direction times efficiency);
+//!   every few paths one sample commands home, learned with `w = 1` as the anchor. Same
+//!   hold, reading and rests as Algorithm 1, so equal sample counts are equal robot time.
+//!   The equations in full are in [`goal`].
 
 use rand::RngExt as _;
 
@@ -24,6 +34,7 @@ use purkinje_core::{Joints, N_JOINTS, Observation, Robot, RobotError, hold_and_r
 use crate::dataset::{Dataset, Provenance, Sample};
 
 pub(crate) mod config;
+pub mod goal;
 
 pub use config::{BabbleConfig, BabbleConfigError, BabbleMode, ParseModeError};
 
@@ -76,6 +87,7 @@ pub fn babble<R: Robot + ?Sized>(
     let samples = match config.mode {
         BabbleMode::Uniform | BabbleMode::Step => held(robot, config, &mut r, progress)?,
         BabbleMode::Continuous => continuous(robot, config, &mut r, progress)?,
+        BabbleMode::Goal => goal::goal(robot, config, &mut r, progress)?,
     };
     Ok(Dataset {
         samples,
