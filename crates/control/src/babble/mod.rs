@@ -17,13 +17,13 @@
 //! - [`BabbleMode::Goal`], goal babbling (Rolf, Steil & Gienger 2010): goals move along
 //!   straight paths `x*_i = x*_s + (i/L)(x*_e − x*_s)` between points drawn uniformly in a
 //!   goal box in the image; the command is the online inverse estimate plus a slowly varying
-//!   linear perturbation, `q = clamp(g(x*) + e₀ + A(2u* − 1), 5, 95)`, where `g` is a
-//!   local-linear map on radial-basis units over the box; each reached pixel `x` trains
-//!   `g(x) ← g(x) + η w (q − g(x))` with the weight
-//!   `w = ½(1 + cos ∠(Δx*, Δx)) · r/(r + r̄)`, `r = ‖Δx‖/‖Δq‖` (direction times efficiency);
-//!   every few paths one sample commands home, learned with `w = 1` as the anchor. Same
-//!   hold, reading and rests as Algorithm 1, so equal sample counts are equal robot time.
-//!   The equations in full are in [`goal`].
+//!   linear perturbation, `q = clamp(g(x*) + e₀ + A(2u* − 1), min_pct, max_pct)`, where `g`
+//!   is a local-linear map on radial-basis units over the box; each reached pixel `x`
+//!   trains `g(x) ← g(x) + η w (q − g(x))` with the weight
+//!   `w = ½(1 + cos ∠(Δx*, Δx)) · r/(r + r̄)`, `r = ‖Δx‖/‖Δq‖` (direction times
+//!   efficiency); every few paths one sample commands home, learned with `w = 1` as the
+//!   anchor. Same hold, reading and rests as Algorithm 1, so equal sample counts are equal
+//!   robot time. The equations in full are in [`goal`].
 
 use rand::RngExt as _;
 
