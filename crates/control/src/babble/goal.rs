@@ -33,7 +33,7 @@
 //! ```text
 //! w_dir = ½ (1 + cos ∠(x*^t − x*^{t−1}, x^t − x^{t−1}))
 //! r     = ‖x^t − x^{t−1}‖ / ‖q^t − q^{t−1}‖          (px per %)
-//! w_eff = r / (r + r̄)                                 (r̄: the mean of r so far)
+//! w_eff = r / (r + r̄)                (r̄: the mean of r over the moves so far, this one too)
 //! w     = w_dir · w_eff
 //! ```
 //!
