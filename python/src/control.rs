@@ -39,10 +39,11 @@ pub fn dataset_dict<'py>(py: Python<'py>, ds: &Dataset) -> PyResult<Bound<'py, P
 
 /// Motor babbling on `robot` (a `SimArm` or `AffettoRobot`): `points` samples (for
 /// `mode="continuous"`, ticks), `mode` "uniform" (Algorithm 1: random 5-95 % commands held
-/// 2 s, the last second read), "step" (Tan et al.'s 3-10 % steps) or "continuous"; `seed`
-/// draws the commands (default 1, as `purkinje babble`). Other options: the fields of the
-/// babbling config (timing={hold_ticks, read_window_ticks, rest_every, rest_ticks}, min_pct,
-/// max_pct, step_min_pct, step_max_pct, segment_min_ticks, segment_max_ticks). With `out`,
+/// 2 s, the last second read), "step" (Tan et al.'s 3-10 % steps), "continuous" or "goal"
+/// (goal babbling, Rolf et al. 2010, held and read as Algorithm 1); `seed` draws the commands
+/// (default 1, as `purkinje babble`). Other options: the fields of the babbling config
+/// (timing={hold_ticks, read_window_ticks, rest_every, rest_ticks}, min_pct, max_pct,
+/// step_min_pct, step_max_pct, segment_min_ticks, segment_max_ticks, goal_min_x_px, …). With `out`,
 /// the dataset is also written there as `purkinje babble --out` writes it.
 ///
 /// Returns a dict of arrays over the samples: tick, time_s, commanded (n, 4), achieved (n, 4),

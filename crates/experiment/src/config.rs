@@ -2,7 +2,7 @@
 //! conditions × runs, with built-in presets. Unknown keys are rejected; semantic errors name
 //! the key (`conditions[2].loop.kappa = -1: expected a finite number > 0`).
 
-use purkinje_arm::SimArmParams;
+use purkinje_arm::{Change, SimArmParams};
 use purkinje_control::babble::BabbleConfig;
 use purkinje_control::cerebellum::{
     AngleReference, ConfigError, Lead, Learner, LoopConfig, Paths, Schedule,
@@ -13,8 +13,16 @@ use purkinje_reservoir::{EsnEnsembleConfig, RebasicsConfig};
 use serde::{Deserialize, Serialize};
 
 /// The names of the built-in presets ([`ExperimentConfig::preset`]).
-pub const PRESETS: [&str; 7] =
-    ["thesis", "thesis-sensitivity", "thesis-bounds", "full", "variants", "run", "transfer"];
+pub const PRESETS: [&str; 8] = [
+    "thesis",
+    "thesis-sensitivity",
+    "thesis-bounds",
+    "full",
+    "variants",
+    "run",
+    "transfer",
+    "adaptation",
+];
 
 /// Adam rates of the `thesis-sensitivity` preset (the thesis's Keras regime otherwise).
 pub const SENSITIVITY_RATES: [f64; 7] = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1];
@@ -178,6 +186,144 @@ pub struct ExperimentConfig {
     /// Transfer to new movements after each run ([`TransferConfig`]; the `transfer` preset).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub transfer: Option<TransferConfig>,
+    /// Adaptation to a changed arm after each run ([`AdaptationConfig`]; the `adaptation`
+    /// preset).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adaptation: Option<AdaptationConfig>,
+}
+
+/// Adaptation to a changed robot: after each run of each condition has learned the target on
+/// the nominal arm and stopped, each perturbation is applied to the (simulated) arm and the
+/// loop continues from its weights ([`purkinje_control::cerebellum::CerebellarLoop::restart`])
+/// for up to `steps_after` steps, its own stopping rule applying again. Beside the conditions,
+/// the MLP alone and the MLP re-trained on `retrain_points` samples babbled on the changed arm
+/// face the same change.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdaptationConfig {
+    /// The perturbations, each a branch after every run (default: a 1 kg load in the hand, a
+    /// +5 cm tool, a camera shift of (12, −8) px with 2° roll, the elbow (J4) with twice the
+    /// friction and 1.5× the lag, a drift of every joint's bias (σ 15 kPa) and friction (σ of
+    /// the log 0.5) ramped in over 10 steps).
+    pub perturbations: Vec<PerturbationConfig>,
+    /// Most training steps after the change (default 20; the loop's patience still applies).
+    pub steps_after: usize,
+    /// Recovered once the MSE is within this × the pre-change best (default 1.2).
+    pub recover_factor: f64,
+    /// Samples babbled on the changed arm to re-train the MLP (default 500; 0: no re-trained
+    /// MLP baseline).
+    pub retrain_points: usize,
+}
+
+/// One perturbation of the adaptation experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerturbationConfig {
+    /// Name (letters, digits, `-`, `_`), used in folder names.
+    pub name: String,
+    /// The change (TOML: `change = { kind = "load", mass_kg = 0.3 }`; see
+    /// [`purkinje_arm::Change`]).
+    pub change: Change,
+    /// Steps over which the change ramps in linearly (default 0: all at once before the first
+    /// step after the stop; n: amount (i + 1)/n at the i-th step after it).
+    #[serde(default)]
+    pub ramp_steps: usize,
+}
+
+impl PerturbationConfig {
+    /// A perturbation applied all at once.
+    pub fn new(name: &str, change: Change) -> Self {
+        Self { name: name.into(), change, ramp_steps: 0 }
+    }
+
+    /// The change's amount at the `i`-th step after it (0-based).
+    pub fn amount(&self, i: usize) -> f64 {
+        if self.ramp_steps == 0 { 1.0 } else { ((i + 1) as f64 / self.ramp_steps as f64).min(1.0) }
+    }
+}
+
+impl Default for AdaptationConfig {
+    fn default() -> Self {
+        let mut drift = PerturbationConfig::new(
+            "drift",
+            Change::Drift { bias_kpa: 15.0, friction_log_sigma: 0.5, seed: 7 },
+        );
+        drift.ramp_steps = 10;
+        Self {
+            perturbations: vec![
+                PerturbationConfig::new(
+                    "load",
+                    Change::Load { mass_kg: 1.0, upper_arm_kg: 0.5, forearm_kg: 0.4 },
+                ),
+                PerturbationConfig::new("tool", Change::Tool { offset_cm: 5.0 }),
+                PerturbationConfig::new(
+                    "camera",
+                    Change::Camera { shift_px: [12.0, -8.0], roll_deg: 2.0 },
+                ),
+                PerturbationConfig::new(
+                    "sticky-elbow",
+                    Change::Joint { joint: 4, friction: 2.0, lag: 1.5 },
+                ),
+                drift,
+            ],
+            steps_after: 20,
+            recover_factor: 1.2,
+            retrain_points: 500,
+        }
+    }
+}
+
+impl AdaptationConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.perturbations.is_empty() {
+            return Err(err(
+                "adaptation.perturbations",
+                "[]",
+                "at least one [[adaptation.perturbations]]",
+            ));
+        }
+        let mut names = std::collections::BTreeSet::new();
+        for (i, p) in self.perturbations.iter().enumerate() {
+            let key = format!("adaptation.perturbations[{i}]");
+            check_name(&format!("{key}.name"), &p.name)?;
+            if !names.insert(p.name.clone()) {
+                return Err(err(
+                    format!("{key}.name"),
+                    &p.name,
+                    "a name no other perturbation has",
+                ));
+            }
+            p.change.validate().map_err(|e| err(format!("{key}.change"), e, "a valid change"))?;
+            if p.ramp_steps > 0 && !p.change.is_rampable() {
+                return Err(err(
+                    format!("{key}.ramp_steps"),
+                    p.ramp_steps,
+                    "0 for an arm swap (it cannot ramp)",
+                ));
+            }
+        }
+        if self.steps_after == 0 || self.steps_after > 200 {
+            return Err(err("adaptation.steps_after", self.steps_after, "an integer in 1–200"));
+        }
+        if !(self.recover_factor.is_finite() && self.recover_factor >= 1.0) {
+            return Err(err("adaptation.recover_factor", self.recover_factor, "a factor >= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// A name of letters, digits, `-` and `_` (a folder name).
+fn check_name(key: &str, name: &str) -> Result<(), ConfigError> {
+    if name.is_empty()
+        || !name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
+    {
+        return Err(err(
+            key,
+            format!("{name:?}"),
+            "a non-empty name of letters, digits, '-' and '_'",
+        ));
+    }
+    Ok(())
 }
 
 /// Transfer to new movements: after each run of each condition on the target, the trained
@@ -344,15 +490,7 @@ impl ExperimentConfig {
         let mut names = std::collections::BTreeSet::new();
         for (i, c) in self.conditions.iter().enumerate() {
             let key = format!("conditions[{i}]");
-            if c.name.is_empty()
-                || !c.name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
-            {
-                return Err(err(
-                    format!("{key}.name"),
-                    format!("{:?}", c.name),
-                    "a non-empty name of letters, digits, '-' and '_'",
-                ));
-            }
+            check_name(&format!("{key}.name"), &c.name)?;
             if !names.insert(c.name.clone()) {
                 return Err(err(format!("{key}.name"), &c.name, "a name no other condition has"));
             }
@@ -374,6 +512,9 @@ impl ExperimentConfig {
         if let Some(t) = &self.transfer {
             t.validate(&self.conditions)?;
         }
+        if let Some(a) = &self.adaptation {
+            a.validate()?;
+        }
         Ok(())
     }
 
@@ -383,8 +524,19 @@ impl ExperimentConfig {
             path: path.into(),
             message: e.to_string(),
         })?;
+        let base = std::path::Path::new(path).parent().unwrap_or(std::path::Path::new("."));
+        for (i, p) in cfg.adaptation.iter_mut().flat_map(|a| a.perturbations.iter_mut()).enumerate()
+        {
+            p.change.resolve(base).map_err(|e| ExperimentConfigError::Invalid {
+                path: path.into(),
+                source: err(
+                    format!("adaptation.perturbations[{i}].change"),
+                    e,
+                    "a readable arm file",
+                ),
+            })?;
+        }
         if let Some(arm) = cfg.arm.take() {
-            let base = std::path::Path::new(path).parent().unwrap_or(std::path::Path::new("."));
             let file = if arm.is_absolute() { arm.clone() } else { base.join(&arm) };
             cfg.sim = purkinje_arm::ArmFile::read(&file)
                 .map_err(|source| ExperimentConfigError::Arm { path: path.into(), arm, source })?
@@ -410,6 +562,7 @@ impl ExperimentConfig {
             "variants" => preset_variants(),
             "run" => preset_run(),
             "transfer" => preset_transfer(),
+            "adaptation" => preset_adaptation(),
             _ => return None,
         })
     }
@@ -484,6 +637,20 @@ pub fn preset_transfer() -> ExperimentConfig {
     }
 }
 
+/// Adaptation to a changed arm ([`AdaptationConfig::default`]): purkinje's recommended
+/// condition, the thesis's, and the ILC baseline, 3 runs each, trained on the nominal arm
+/// until they stop, then facing each perturbation; the MLP alone and the MLP re-trained on
+/// 500 samples babbled on the changed arm beside them.
+pub fn preset_adaptation() -> ExperimentConfig {
+    ExperimentConfig {
+        mlp_only_repeats: 0,
+        conditions: vec![recommended_condition(), thesis_condition(), ilc_condition()],
+        compare_to: Some("recommended".into()),
+        adaptation: Some(AdaptationConfig::default()),
+        ..base("adaptation")
+    }
+}
+
 fn base(name: &str) -> ExperimentConfig {
     ExperimentConfig {
         name: name.into(),
@@ -500,6 +667,7 @@ fn base(name: &str) -> ExperimentConfig {
         conditions: Vec::new(),
         compare_to: None,
         transfer: None,
+        adaptation: None,
     }
 }
 

@@ -25,6 +25,7 @@
 //! DIR/summary.json, DIR/report.md, DIR/report.html, DIR/plots/*.{png,svg}
 //! ```
 
+pub mod adaptation;
 pub mod config;
 pub mod files;
 pub mod findings;

@@ -15,6 +15,7 @@ use purkinje_report::{
     ConditionCurves, Figure, Report, ReportError, Section, Table, Thesis, VsTable, figures,
 };
 
+use crate::adaptation::check_adaptation;
 use crate::config::THESIS_CONDITIONS;
 use crate::files::{self, SavedStep};
 use crate::findings::check_findings;
@@ -343,6 +344,9 @@ pub fn build_report(out: &ExperimentOutput, s: &Summary) -> Report {
     if !s.sensitivity.is_empty() {
         sensitivity_section(&mut r, s);
     }
+    if !s.adaptation.is_empty() {
+        adaptation_section(&mut r, out, s);
+    }
     if !s.transfer.is_empty() {
         transfer_section(&mut r, out, s);
     }
@@ -388,6 +392,80 @@ fn transfer_section(r: &mut Report, out: &ExperimentOutput, s: &Summary) {
         sec,
         "Transfer findings (rules fixed before any run)",
         check_transfer(out, &s.transfer),
+    );
+}
+
+/// Adaptation to a changed arm (`summary.adaptation`), its tests and findings.
+fn adaptation_section(r: &mut Report, out: &ExperimentOutput, s: &Summary) {
+    let Some(ac) = &out.config.adaptation else { return };
+    let sec = r.section("Adaptation to a changed arm");
+    sec.paragraph(format!(
+        "Each condition learned the target on the nominal arm until its stopping rule; then the          arm changed and the loop went on from its weights for at most {} steps. Recovered:          back within {}× the pre-change best. The MLP alone and the MLP re-trained on {}          samples babbled on the changed arm (babbling counted as robot time) face the same          change. Means ± std over runs.",
+        ac.steps_after, ac.recover_factor, ac.retrain_points
+    ));
+    sec.list(ac.perturbations.iter().map(|p| {
+        let ramp = if p.ramp_steps > 0 {
+            format!(", ramped in over {} steps", p.ramp_steps)
+        } else {
+            String::new()
+        };
+        format!("{}: {}{ramp}", p.name, p.change.label())
+    }));
+    let mut t = Table::new(
+        "Before and after the change (MSE px², robot time s)",
+        [
+            "perturbation",
+            "condition",
+            "pre-change best",
+            "first after",
+            "steps to recover",
+            "best after",
+            "robot time",
+        ],
+    );
+    for row in &s.adaptation {
+        let ms =
+            |m: f64, sd: f64, d: usize| fmt_mean_std(&MeanStd { mean: m, std: sd, n: row.runs }, d);
+        let steps = match (row.steps_to_recover, row.steps_to_recover_std) {
+            (Some(m), Some(sd)) => format!(
+                "{} ({}/{} runs)",
+                fmt_mean_std(&MeanStd { mean: m, std: sd, n: row.recovered_runs }, 1),
+                row.recovered_runs,
+                row.runs
+            ),
+            _ => "never".into(),
+        };
+        t.push_row([
+            row.perturbation.clone(),
+            row.condition.clone(),
+            ms(row.pre_best_mse_px2, row.pre_best_mse_px2_std, 0),
+            ms(row.mse_after_change_px2, row.mse_after_change_px2_std, 0),
+            steps,
+            ms(row.best_after_change_px2, row.best_after_change_px2_std, 0),
+            ms(row.robot_seconds, row.robot_seconds_std, 0),
+        ]);
+    }
+    sec.table(t);
+    if !s.adaptation_tests.is_empty() {
+        let mut t = Table::new(
+            "Welch's t-tests of the best MSE after each change",
+            ["perturbation", "a", "b", "p", "Hedges' g"],
+        );
+        for x in &s.adaptation_tests {
+            t.push_row([
+                x.perturbation.clone(),
+                x.test.a.clone(),
+                x.test.b.clone(),
+                fmt_p(x.test.p),
+                fmt_num(x.test.hedges_g, 2),
+            ]);
+        }
+        sec.table(t);
+    }
+    findings_table(
+        sec,
+        "Adaptation findings (rules fixed before any run)",
+        check_adaptation(out, &s.adaptation),
     );
 }
 
@@ -478,6 +556,7 @@ pub fn add_figures(r: &mut Report, out: &ExperimentOutput, dir: &Path) {
         ("best RMSE".into(), figures::best_rmse(dir, &curves).map_err(|e| e.to_string())),
     ];
     figures.extend(movement_figures(out, dir));
+    figures.extend(adaptation_figures(out, dir));
     for (kind, features) in &out.features {
         let label = kind.label();
         let title = format!("{label} outputs (first 80 modules)");
@@ -512,6 +591,55 @@ pub fn add_figures(r: &mut Report, out: &ExperimentOutput, dir: &Path) {
             }
         }
     }
+}
+
+/// One figure per perturbation: every condition's MSE per step across the change, the MLP
+/// alone dashed.
+fn adaptation_figures(out: &ExperimentOutput, dir: &Path) -> Vec<(String, Result<Figure, String>)> {
+    let Some(ac) = &out.config.adaptation else { return Vec::new() };
+    ac.perturbations
+        .iter()
+        .map(|p| {
+            let mut curves: Vec<figures::ChangeCurves> = out
+                .config
+                .conditions
+                .iter()
+                .map(|c| {
+                    let mine = |r: &&crate::adaptation::AdaptationRun| {
+                        r.condition == c.name && r.perturbation == p.name
+                    };
+                    figures::ChangeCurves {
+                        name: c.name.clone(),
+                        before: curves_for(out, &c.name).mse_per_step,
+                        after: out
+                            .adaptation
+                            .iter()
+                            .filter(mine)
+                            .map(|r| r.mse_after_px2.clone())
+                            .collect(),
+                        dashed: false,
+                    }
+                })
+                .collect();
+            let alone: Vec<Vec<f64>> = out
+                .adaptation
+                .iter()
+                .filter(|r| r.condition == crate::adaptation::MLP_ALONE && r.perturbation == p.name)
+                .map(|r| r.mse_after_px2.clone())
+                .collect();
+            curves.push(figures::ChangeCurves {
+                name: "MLP alone".into(),
+                before: Vec::new(),
+                after: alone,
+                dashed: true,
+            });
+            let title = format!("After the change: {}", p.change.label());
+            let fig =
+                figures::across_change(dir, &format!("adaptation-{}", p.name), &title, &curves, 10)
+                    .map_err(|e| e.to_string());
+            (format!("adaptation ({})", p.name), fig)
+        })
+        .collect()
 }
 
 /// Best MSE and best step against the Adam rate, per thesis condition (when

@@ -314,6 +314,8 @@ pub struct ExperimentOutput {
     pub runs: Vec<RunResult>,
     /// Reservoir features of run 0 per kind (for the analyses).
     pub features: Vec<(ReservoirChoice, Arc<Matrix>)>,
+    /// Adaptation to a changed arm (with `[adaptation]`): every run facing every perturbation.
+    pub adaptation: Vec<crate::adaptation::AdaptationRun>,
     /// Transfer to new movements (with `[transfer]`): the targets and every run on each.
     pub transfer: Option<(crate::transfer::TransferTargets, Vec<crate::transfer::TransferRun>)>,
 }
@@ -751,6 +753,12 @@ fn run_inner(
     events: &(dyn Fn(Event) + Sync),
 ) -> Result<ExperimentOutput, ExperimentError> {
     cfg.validate().map_err(stage("config"))?;
+    if cfg.adaptation.is_some() && !opts.robot.is_simulated() {
+        return Err(ExperimentError::Stage {
+            stage: "config".into(),
+            source: "[adaptation] perturbs the simulated arm; run it without --robot".into(),
+        });
+    }
     prepare_dir(cfg, opts)?;
     let dir = &opts.out_dir;
     let shared = shared_stage(cfg, &opts.robot, dir, events)?;
@@ -773,6 +781,7 @@ fn run_inner(
         None => None,
     };
     let mut transfer_runs = Vec::new();
+    let mut adaptation = Vec::new();
     for run in 0..cfg.runs {
         let feats = features_for_run(cfg, run, &target, opts.cache_dir.as_deref(), events)?;
         for (kind, f) in &feats {
@@ -801,11 +810,22 @@ fn run_inner(
             transfer_runs
                 .extend(crate::transfer::run_transfer(&cx, tc, tt, run, &feats, &this_run)?);
         }
+        if let Some(ac) = &cfg.adaptation {
+            adaptation.extend(crate::adaptation::run_adaptation(&cx, ac, run, &feats, &this_run)?);
+        }
         runs.extend(this_run);
     }
     // order: conditions in config order, then runs
     runs.sort_by_key(|r| (cfg.conditions.iter().position(|c| c.name == r.condition), r.run));
     let robot = opts.robot.describe();
     let transfer = transfer_targets.map(|t| (t, transfer_runs));
-    Ok(ExperimentOutput { config: cfg.clone(), robot, shared, runs, features: kept, transfer })
+    Ok(ExperimentOutput {
+        config: cfg.clone(),
+        robot,
+        shared,
+        runs,
+        features: kept,
+        adaptation,
+        transfer,
+    })
 }

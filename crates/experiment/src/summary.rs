@@ -16,6 +16,10 @@ use purkinje_report::ConditionCurves;
 
 use crate::findings::{FindingsInput, check_findings};
 
+use crate::adaptation::{
+    AdaptationSummary, AdaptationTest, adaptation_tests, check_adaptation, summarize_adaptation,
+    verdicts,
+};
 use crate::config::{ExperimentConfig, ReservoirChoice, THESIS_CONDITIONS};
 use crate::runner::{ExperimentOutput, RunResult};
 use crate::transfer::{TransferSummary, check_transfer, summarize_transfer};
@@ -135,6 +139,16 @@ pub struct Summary {
     /// runs them at two or more rates, e.g. `thesis-sensitivity`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub sensitivity: Vec<Sensitivity>,
+    /// Adaptation to a changed arm, every condition × every perturbation (with
+    /// `[adaptation]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub adaptation: Vec<AdaptationSummary>,
+    /// Welch's tests of the best MSE after each perturbation.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub adaptation_tests: Vec<AdaptationTest>,
+    /// The adaptation findings' verdicts by key.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub adaptation_findings: BTreeMap<String, String>,
     /// Transfer to new movements, every condition × every new target (with `[transfer]`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub transfer: Vec<TransferSummary>,
@@ -402,6 +416,12 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
         );
     }
     let sensitivity = sensitivity(out, &conditions);
+    let adaptation = summarize_adaptation(out);
+    let adaptation_findings = if adaptation.is_empty() {
+        BTreeMap::new()
+    } else {
+        verdicts(&check_adaptation(out, &adaptation))
+    };
     let transfer = summarize_transfer(out);
     let transfer_findings = if transfer.is_empty() {
         BTreeMap::new()
@@ -426,6 +446,9 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
         mlp_only_repeats_mse_px2: out.shared.info.mlp_only_repeats_mse_px2.clone(),
         tests,
         sensitivity,
+        adaptation_tests: adaptation_tests(out),
+        adaptation,
+        adaptation_findings,
         transfer,
         transfer_findings,
         seconds,

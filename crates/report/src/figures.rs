@@ -17,6 +17,7 @@
 //! | [`reservoir_outputs`] | Fig. 5.11/5.12 |
 //! | [`spectrum`], [`spectrum_bands`] | Fig. 5.14/5.15 |
 //! | [`versus_rate`] | not in the thesis: best MSE / best step per Adam rate |
+//! | [`across_change`] | not in the thesis: MSE per step before and after the arm changes |
 //!
 //! [`Report`]: crate::doc::Report
 
@@ -83,6 +84,83 @@ pub fn mse_per_step(
         dir,
         "MSE per training step, mean ± std over runs (thesis Fig. 5.5a); dashed: the MLP alone \
          repeated with rests",
+    ))
+}
+
+/// One condition's MSE curves around a change of the robot ([`across_change`]): per run, the
+/// steps before the change and those after it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChangeCurves {
+    /// Legend name.
+    pub name: String,
+    /// Per run: the MSE of every step before the change, px².
+    pub before: Vec<Vec<f64>>,
+    /// Per run: the MSE of every movement after it (the first before any training on it), px².
+    pub after: Vec<Vec<f64>>,
+    /// Draw dashed (a baseline).
+    pub dashed: bool,
+}
+
+/// MSE per step across a change of the robot, mean ± std over runs, aligned at the change
+/// (x = steps after it; the last `shown_before` steps before it at negative x), the change
+/// marked by a vertical dashed line at x = −0.5.
+pub fn across_change(
+    dir: &Path,
+    file: &str,
+    title: &str,
+    curves: &[ChangeCurves],
+    shown_before: usize,
+) -> Result<Figure, PlotError> {
+    let mut series = Vec::new();
+    let mut top = 0.0_f64;
+    for c in curves {
+        // before: right-aligned so that the last step before the change is x = −1
+        let mut xs = Vec::new();
+        let mut stats = Vec::new();
+        for back in (1..=shown_before).rev() {
+            let v: Vec<f64> =
+                c.before.iter().filter_map(|r| r.len().checked_sub(back).map(|i| r[i])).collect();
+            if !v.is_empty() {
+                xs.push(-(back as f64));
+                stats.push(MeanStd::of(&v));
+            }
+        }
+        let after = MeanStd::per_index(&c.after);
+        xs.extend((0..after.len()).map(|i| i as f64));
+        stats.extend(after);
+        top = stats
+            .iter()
+            .map(|m| m.mean + m.std.max(0.0))
+            .filter(|v| v.is_finite())
+            .fold(top, f64::max);
+        series.push(BandSeries {
+            name: c.name.clone(),
+            x: xs,
+            mean: stats.iter().map(|m| m.mean).collect(),
+            std: stats.iter().map(|m| m.std).collect(),
+            dashed: c.dashed,
+        });
+    }
+    series.push(BandSeries {
+        name: "change".into(),
+        x: vec![-0.5, -0.5],
+        mean: vec![0.0, top.max(1.0)],
+        std: Vec::new(),
+        dashed: true,
+    });
+    let p = LinePlot {
+        title: title.into(),
+        x_label: "training step after the change (negative: before it)".into(),
+        y_label: "MSE (px²)".into(),
+        series,
+        y_from_zero: true,
+        markers: true,
+    };
+    let files = plot::line_bands(&p, &base(dir, file), PlotSize::default())?;
+    Ok(Figure::from_plot(
+        &files,
+        dir,
+        format!("{title}: MSE per step, mean ± std over runs, aligned at the change (dashed line)"),
     ))
 }
 

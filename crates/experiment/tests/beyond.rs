@@ -1,0 +1,231 @@
+//! Beyond the thesis: adaptation to a changed arm and transfer to new movements, at test
+//! sizes — the jobs, their determinism across thread counts, resume after a kill, the
+//! baselines, and the config's errors.
+
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
+use std::path::{Path, PathBuf};
+
+use purkinje_experiment::adaptation::{MLP_ALONE, MLP_RETRAINED};
+use purkinje_experiment::config::ExperimentConfig;
+use purkinje_experiment::runner::{
+    ExperimentError, ExperimentOutput, RobotSource, RunOptions, run_experiment,
+};
+use purkinje_experiment::summary::summarize;
+
+const SMALL: &str = r#"
+name = "beyond"
+noise_floor_repeats = 1
+mlp_only_repeats = 0
+runs = 2
+compare_to = "rb"
+[babble]
+points = 60
+[reservoirs.rebasics]
+modules = 8
+neurons = 30
+[reservoirs.esn]
+modules = 3
+neurons = 40
+[[conditions]]
+name = "rb"
+reservoir = "rebasics"
+[conditions.loop]
+paths = "input"
+max_steps = 3
+patience = 5
+timing = { settle_ticks = 20, rest_ticks = 20 }
+[[conditions]]
+name = "esn"
+reservoir = "esn"
+[conditions.loop]
+paths = "input"
+max_steps = 3
+patience = 5
+timing = { settle_ticks = 20, rest_ticks = 20 }
+[[conditions]]
+name = "ilc"
+reservoir = "none"
+[conditions.loop]
+paths = "input"
+learner = "ilc"
+max_steps = 3
+patience = 5
+timing = { settle_ticks = 20, rest_ticks = 20 }
+[adaptation]
+steps_after = 3
+retrain_points = 30
+[[adaptation.perturbations]]
+name = "camera"
+change = { kind = "camera", shift_px = [25, -15] }
+[[adaptation.perturbations]]
+name = "load"
+change = { kind = "load", mass_kg = 1.5 }
+ramp_steps = 2
+[transfer]
+targets = [{ kind = "circle", scale = 0.5 }, { kind = "sines", speed = 1.5 }, { kind = "shift", dx_px = -5, dy_px = 5 }]
+report_steps = [1, 2]
+"#;
+
+fn config() -> ExperimentConfig {
+    ExperimentConfig::from_toml(SMALL, "small.toml").unwrap()
+}
+
+fn opts(dir: &Path, threads: usize) -> RunOptions {
+    RunOptions {
+        robot: RobotSource::Simulated,
+        out_dir: dir.to_path_buf(),
+        cache_dir: None,
+        resume: false,
+        force: false,
+        threads: Some(threads),
+        stop_after_steps: None,
+        cancel: None,
+    }
+}
+
+fn run(cfg: &ExperimentConfig, o: &RunOptions) -> Result<ExperimentOutput, ExperimentError> {
+    run_experiment(cfg, o, &|_| {})
+}
+
+/// Every `result.json` and `state.json` under `dir/runs`, by relative path, with its bytes.
+fn results(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    fn walk(root: &Path, d: &Path, out: &mut Vec<(PathBuf, Vec<u8>)>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else if p.file_name().is_some_and(|n| n == "result.json" || n == "state.json") {
+                out.push((p.strip_prefix(root).unwrap().to_path_buf(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, &dir.join("runs"), &mut out);
+    out.sort();
+    out
+}
+
+#[test]
+fn adaptation_and_transfer_are_deterministic_resumable_and_measure_the_change() {
+    let cfg = config();
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b, c) = (tmp.path().join("a"), tmp.path().join("b"), tmp.path().join("c"));
+    let out = run(&cfg, &opts(&a, 1)).unwrap();
+    run(&cfg, &opts(&b, 2)).unwrap();
+    let ra = results(&a);
+    assert_eq!(ra, results(&b), "1 and 2 threads");
+    // a kill inside the branches (phase 1 has steps 0–3; the branches start at step 4):
+    // resumed, every file comes out the same
+    let mut killed = opts(&c, 2);
+    killed.stop_after_steps = Some(5);
+    assert!(matches!(run(&cfg, &killed), Err(ExperimentError::Interrupted(_))));
+    let mut resumed = opts(&c, 2);
+    resumed.resume = true;
+    run(&cfg, &resumed).unwrap();
+    assert_eq!(ra, results(&c), "killed and resumed");
+
+    // adaptation: conditions × perturbations × runs, the re-trained MLP per run, the MLP alone
+    // once per perturbation
+    assert_eq!(out.adaptation.len(), 3 * 2 * 2 + 2 * 2 + 2);
+    for r in &out.adaptation {
+        assert!(r.mse_after_px2.len() <= 4, "{r:?}");
+        assert!(r.pre_best_mse_px2.is_finite() && r.mse_after_px2.iter().all(|v| v.is_finite()));
+    }
+    let branch = |c: &str, p: &str, run: usize| {
+        out.adaptation
+            .iter()
+            .find(|r| r.condition == c && r.perturbation == p && r.run == run)
+            .unwrap()
+    };
+    // the branch starts from the run's own end: its pre-change best is the run's best
+    for run in 0..2 {
+        let phase1 = out.runs.iter().find(|r| r.condition == "rb" && r.run == run).unwrap();
+        assert_eq!(branch("rb", "camera", run).pre_best_mse_px2, phase1.best_mse_px2);
+    }
+    // a (25, −15) px camera shift hurts at once: it adds (25² + 15²)/2 = 425 px² to an error
+    // that does not correlate with it (+224 px² measured on this small, poorly fitted MLP)
+    let cam = branch("rb", "camera", 0);
+    assert!(cam.mse_after_px2[0] > cam.pre_best_mse_px2 + 100.0, "{cam:?}");
+    // the re-trained MLP paid for its babbling (30 samples × 2 s at least)
+    let re = branch(MLP_RETRAINED, "camera", 1);
+    assert!(re.extra_seconds >= 60.0, "{re:?}");
+    assert_eq!(branch(MLP_ALONE, "load", 0).mse_after_px2.len(), 4);
+    // the branches' files: their own steps after the run's
+    assert!(a.join("runs/rb/run-0/after-camera/step-004/commands.npy").is_file());
+    assert!(a.join("runs/mlp-alone/after-load/result.json").is_file());
+
+    // transfer: conditions × targets × runs, zero-shot and 2 steps each
+    let (targets, transfer) = out.transfer.as_ref().unwrap();
+    assert_eq!(targets.targets.len(), 3);
+    assert_eq!(transfer.len(), 3 * 3 * 2);
+    assert!(transfer.iter().all(|t| t.mse_px2.len() == 3));
+    assert!(a.join("shared/transfer/circle.csv").is_file());
+    // the ILC table (per tick, no reservoir) is the same in every run: so is its transfer
+    let ilc = |run| {
+        transfer
+            .iter()
+            .find(|t| t.condition == "ilc" && t.target == "circle" && t.run == run)
+            .unwrap()
+    };
+    assert_eq!(ilc(0).mse_px2, ilc(1).mse_px2);
+
+    let s = summarize(&out, 0.0);
+    assert_eq!(s.adaptation.len(), 2 * 5);
+    assert_eq!(s.transfer.len(), 3 * 3);
+    assert_eq!(s.adaptation_findings.len(), 5);
+    assert_eq!(s.transfer_findings.len(), 5);
+    let json = serde_json::to_value(&s).unwrap();
+    let row = &json["adaptation"][0];
+    for key in [
+        "condition",
+        "perturbation",
+        "pre_best_mse_px2",
+        "mse_after_change_px2",
+        "steps_to_recover",
+        "best_after_change_px2",
+        "robot_seconds",
+        "robot_seconds_std",
+    ] {
+        assert!(row.get(key).is_some(), "adaptation row lacks {key}: {row}");
+    }
+    let row = &json["transfer"][0];
+    for key in ["condition", "target", "mlp_only_mse_px2", "zero_shot_mse_px2", "mse_after_steps"] {
+        assert!(row.get(key).is_some(), "transfer row lacks {key}: {row}");
+    }
+    assert!(row["mse_after_steps"].get("2").is_some(), "{row}");
+    // Welch's tests against compare_to, per perturbation
+    assert!(s.adaptation_tests.iter().all(|t| t.test.a == "rb" || t.test.b == "rb"));
+    assert!(s.adaptation_tests.iter().any(|t| t.perturbation == "load"));
+}
+
+#[test]
+fn adaptation_refuses_a_shared_robot() {
+    let cfg = config();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut o = opts(tmp.path(), 1);
+    o.robot = RobotSource::shared(Box::new(purkinje_arm::SimArm::default_with_seed(1)));
+    let e = run(&cfg, &o).err().unwrap();
+    assert!(e.to_string().contains("config"), "{e}");
+    let chain = format!("{:?}", e);
+    assert!(chain.contains("perturbs the simulated arm"), "{chain}");
+    assert!(!tmp.path().join("config.toml").exists(), "refused before writing anything");
+}
+
+#[test]
+fn bad_adaptation_and_transfer_settings_name_the_key() {
+    for (from, to, key) in [
+        ("mass_kg = 1.5", "mass_kg = 5", "adaptation.perturbations[1].change"),
+        ("steps_after = 3", "steps_after = 0", "adaptation.steps_after"),
+        ("name = \"load\"", "name = \"camera\"", "adaptation.perturbations[1].name"),
+        ("speed = 1.5", "speed = 9", "transfer.targets[1]"),
+        ("report_steps = [1, 2]", "report_steps = []", "transfer.report_steps"),
+        ("reservoir = \"esn\"", "reservoir = \"esn_theta\"", "conditions[1].reservoir"),
+        ("ramp_steps = 2", "ramp = 2", "ramp"),
+    ] {
+        let text = SMALL.replace(from, to);
+        assert_ne!(text, SMALL, "{from}");
+        let e = ExperimentConfig::from_toml(&text, "bad.toml").unwrap_err().to_string();
+        assert!(e.contains(key), "{from} → {to}: {e}");
+    }
+}
