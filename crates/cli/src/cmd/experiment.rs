@@ -1,6 +1,7 @@
-//! `purkinje experiment thesis|thesis-sensitivity|thesis-bounds|full|variants|run|FILE`: run an
-//! experiment (conditions × runs) into a results directory, with progress, then print the
-//! per-condition summary (and, for a sweep of Adam rates, the findings per rate).
+//! `purkinje experiment thesis|thesis-sensitivity|thesis-bounds|full|variants|run|transfer|
+//! adaptation|FILE`: run an experiment (conditions × runs) into a results directory, with
+//! progress, then print the per-condition summary (and, for a sweep of Adam rates, the findings
+//! per rate; for adaptation and transfer, their rows and findings).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -25,7 +26,9 @@ pub struct Args {
     /// and bounded corrections; `full`: every reservoir × every path, in purkinje's regime;
     /// `variants`: purkinje's switches — lead, κ, smoothness, schedules, learners, ILC —
     /// against the thesis's condition in purkinje's regime; `run`: the main job's two
-    /// conditions) or a TOML file (`purkinje config --default` prints one).
+    /// conditions; `transfer`: corrections learned on the target played on new movements;
+    /// `adaptation`: the arm changed after learning — load, tool, camera, sticky elbow,
+    /// drift) or a TOML file (`purkinje config --default` prints one).
     pub experiment: String,
     /// Runs (seeded repetitions) per condition (default: the config's; the presets use 3).
     #[arg(long)]
@@ -258,6 +261,59 @@ fn condition_table(summary: &Summary) -> Vec<String> {
     lines
 }
 
+/// The adaptation rows and verdicts (none without `[adaptation]`).
+fn adaptation_lines(summary: &Summary) -> Vec<String> {
+    if summary.adaptation.is_empty() {
+        return Vec::new();
+    }
+    let mut lines = vec![format!(
+        "{:<13} {:<14} {:>9} {:>9} {:>12} {:>9} {:>8}",
+        "perturbation", "condition", "pre px²", "first px²", "recover", "best px²", "robot s"
+    )];
+    for r in &summary.adaptation {
+        let rec = r
+            .steps_to_recover
+            .map_or("never".to_string(), |s| format!("{s:.1} ({}/{})", r.recovered_runs, r.runs));
+        lines.push(format!(
+            "{:<13} {:<14} {:>9.0} {:>9.0} {:>12} {:>9.0} {:>8.0}",
+            r.perturbation,
+            r.condition,
+            r.pre_best_mse_px2,
+            r.mse_after_change_px2,
+            rec,
+            r.best_after_change_px2,
+            r.robot_seconds
+        ));
+    }
+    lines.extend(summary.adaptation_findings.iter().map(|(k, v)| format!("finding {k}: {v}")));
+    lines
+}
+
+/// The transfer rows and verdicts (none without `[transfer]`).
+fn transfer_lines(summary: &Summary) -> Vec<String> {
+    if summary.transfer.is_empty() {
+        return Vec::new();
+    }
+    let mut lines = vec![format!(
+        "{:<14} {:<14} {:>9} {:>10} {}",
+        "condition", "target", "MLP px²", "zero-shot", "after k steps (px²)"
+    )];
+    for r in &summary.transfer {
+        let after: Vec<String> =
+            r.mse_after_steps.iter().map(|(k, v)| format!("{k}: {v:.0}")).collect();
+        lines.push(format!(
+            "{:<14} {:<14} {:>9.0} {:>10.0} {}",
+            r.condition,
+            r.target,
+            r.mlp_only_mse_px2,
+            r.zero_shot_mse_px2,
+            after.join(", ")
+        ));
+    }
+    lines.extend(summary.transfer_findings.iter().map(|(k, v)| format!("finding {k}: {v}")));
+    lines
+}
+
 /// Prints the closing summary table.
 pub fn print_summary(
     summary: &Summary,
@@ -283,6 +339,9 @@ pub fn print_summary(
                 .collect();
             out.text(format!("{:<9} {}", format!("{:e}", row.learning_rate), verdicts.join(" ")));
         }
+    }
+    for line in adaptation_lines(summary).into_iter().chain(transfer_lines(summary)) {
+        out.text(line);
     }
     out.text(format!(
         "noise floor (sines replayed): {:.0} px²; best: {} ({:.0} px², {:.2} cm); {:.0} s; results in {}",
@@ -352,6 +411,11 @@ mod tests {
             mlp_only_repeats_mse_px2: Vec::new(),
             tests: Vec::new(),
             sensitivity: Vec::new(),
+            adaptation: Vec::new(),
+            adaptation_tests: Vec::new(),
+            adaptation_findings: Default::default(),
+            transfer: Vec::new(),
+            transfer_findings: Default::default(),
             seconds: 1.0,
         }
     }
