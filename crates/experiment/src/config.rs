@@ -213,6 +213,10 @@ pub struct AdaptationConfig {
     /// Samples babbled on the changed arm to re-train the MLP (default 500; 0: no re-trained
     /// MLP baseline).
     pub retrain_points: usize,
+    /// Change the arm before training step k (≥ 2) instead of when each run stops: the runs
+    /// are cut after step k − 1, their patience lifted to k (default: none, at the stop).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub at_step: Option<usize>,
 }
 
 /// One perturbation of the adaptation experiment.
@@ -269,6 +273,7 @@ impl Default for AdaptationConfig {
             steps_after: 20,
             recover_factor: 1.2,
             retrain_points: 500,
+            at_step: None,
         }
     }
 }
@@ -304,6 +309,11 @@ impl AdaptationConfig {
         }
         if self.steps_after == 0 || self.steps_after > 200 {
             return Err(err("adaptation.steps_after", self.steps_after, "an integer in 1–200"));
+        }
+        if let Some(k) = self.at_step
+            && !(2..=1000).contains(&k)
+        {
+            return Err(err("adaptation.at_step", k, "a training step in 2–1000"));
         }
         if !(self.recover_factor.is_finite() && self.recover_factor >= 1.0) {
             return Err(err("adaptation.recover_factor", self.recover_factor, "a factor >= 1"));

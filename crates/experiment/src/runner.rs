@@ -782,6 +782,20 @@ fn run_inner(
     };
     let mut transfer_runs = Vec::new();
     let mut adaptation = Vec::new();
+    // `[adaptation] at_step = k`: the runs are cut before step k, whatever their patience
+    let conditions: Vec<ConditionConfig> = match cfg.adaptation.as_ref().and_then(|a| a.at_step) {
+        Some(k) => cfg
+            .conditions
+            .iter()
+            .map(|c| {
+                let mut c = c.clone();
+                c.loop_config.max_steps = k - 1;
+                c.loop_config.patience = c.loop_config.patience.max(k);
+                c
+            })
+            .collect(),
+        None => cfg.conditions.clone(),
+    };
     for run in 0..cfg.runs {
         let feats = features_for_run(cfg, run, &target, opts.cache_dir.as_deref(), events)?;
         for (kind, f) in &feats {
@@ -797,9 +811,9 @@ fn run_inner(
             run_job(&cx, c, run, f)
         };
         let results: Vec<Result<RunResult, ExperimentError>> = if opts.robot.is_simulated() {
-            cfg.conditions.par_iter().map(job).collect()
+            conditions.par_iter().map(job).collect()
         } else {
-            cfg.conditions.iter().map(job).collect()
+            conditions.iter().map(job).collect()
         };
         let mut this_run = Vec::new();
         for r in results {

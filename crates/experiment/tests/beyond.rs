@@ -229,3 +229,59 @@ fn bad_adaptation_and_transfer_settings_name_the_key() {
         assert!(e.contains(key), "{from} → {to}: {e}");
     }
 }
+
+/// One condition, one perturbation, one run: the quick shape for the tests below.
+fn one(perturbation: &str, extra: &str) -> String {
+    let head = SMALL.split("[[conditions]]\nname = \"esn\"").next().unwrap();
+    format!(
+        "{}\n[adaptation]\nsteps_after = 2\nretrain_points = 0\n{extra}\n[[adaptation.perturbations]]\n{perturbation}\n",
+        head.replace("runs = 2", "runs = 1")
+    )
+}
+
+#[test]
+fn at_step_changes_the_arm_before_that_step() {
+    let text = one("name = \"tool\"\nchange = { kind = \"tool\", offset_cm = 8 }", "at_step = 3");
+    let cfg = ExperimentConfig::from_toml(&text, "at.toml").unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = run(&cfg, &opts(tmp.path(), 2)).unwrap();
+    // the run is cut after step 2 (its own cap is 3): steps 0, 1, 2; the branch starts at 3
+    let r = out.runs.iter().find(|r| r.condition == "rb").unwrap();
+    assert_eq!(r.steps, 3);
+    assert!(tmp.path().join("runs/rb/run-0/after-tool/step-003").is_dir());
+    assert!(!tmp.path().join("runs/rb/run-0/step-003").exists());
+    let e = ExperimentConfig::from_toml(&text.replace("at_step = 3", "at_step = 1"), "at.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("adaptation.at_step"), "{e}");
+}
+
+#[test]
+fn an_arm_swap_is_read_from_its_file_beside_the_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut other = purkinje_arm::ArmFile::default_arm();
+    other.arm.geometry.forearm_m = 0.22;
+    other.write(&tmp.path().join("other.toml")).unwrap();
+    let text = one("name = \"swap\"\nchange = { kind = \"arm\", file = \"other.toml\" }", "");
+    let path = tmp.path().join("exp.toml");
+    let cfg = ExperimentConfig::from_toml(&text, path.to_str().unwrap()).unwrap();
+    let change = &cfg.adaptation.as_ref().unwrap().perturbations[0].change;
+    let purkinje_arm::Change::Arm { file, sim } = change else { panic!("{change:?}") };
+    assert!(file.is_none(), "resolved: the saved config holds the values");
+    assert_eq!(sim.as_ref().unwrap().geometry.forearm_m, 0.22);
+    // the resolved config round-trips through its TOML (as a resumed run reads it)
+    let back: ExperimentConfig = toml::from_str(&cfg.to_toml()).unwrap();
+    assert_eq!(back, cfg);
+    // a missing file is named
+    let bad = text.replace("other.toml", "missing.toml");
+    let e = ExperimentConfig::from_toml(&bad, path.to_str().unwrap()).unwrap_err().to_string();
+    assert!(e.contains("adaptation.perturbations[0].change") && e.contains("missing.toml"), "{e}");
+    // and ramping a swap is refused
+    let ramped = text.replace("file = \"other.toml\" }", "file = \"other.toml\" }\nramp_steps = 3");
+    let e = ExperimentConfig::from_toml(&ramped, path.to_str().unwrap()).unwrap_err().to_string();
+    assert!(e.contains("ramp_steps"), "{e}");
+    // the swap runs: a longer forearm moves the ball, so the first movement after it is worse
+    let out = run(&cfg, &opts(&tmp.path().join("out"), 2)).unwrap();
+    let b = &out.adaptation[0];
+    assert!(b.mse_after_px2[0] > b.pre_best_mse_px2, "{b:?}");
+}
