@@ -20,10 +20,11 @@ trap 'rm -rf "$work"' EXIT
 
 if [[ -z "${BASE_BIN:-}" ]]; then
   rev=${1:?usage: scripts/same-output.sh REV (or BASE_BIN=... scripts/same-output.sh)}
-  git worktree add --detach "$work/base" "$rev" >/dev/null
-  trap 'git -C "$root" worktree remove --force "$work/base"; rm -rf "$work"' EXIT
+  # the revision's sources in their own folder: $work/base holds its results
+  git worktree add --detach "$work/src" "$rev" >/dev/null
+  trap 'git -C "$root" worktree remove --force "$work/src"; rm -rf "$work"' EXIT
   CARGO_TARGET_DIR="$root/target/same-output" cargo build --release --locked -q -p purkinje \
-    --manifest-path "$work/base/Cargo.toml"
+    --manifest-path "$work/src/Cargo.toml"
   BASE_BIN="$root/target/same-output/release/purkinje"
 fi
 cargo build --release --locked -q -p purkinje

@@ -4,7 +4,6 @@
 
 use std::path::Path;
 
-use purkinje_analysis::metrics::MeanStd;
 use purkinje_analysis::{metrics, spectrum};
 use purkinje_control::cerebellum::{AngleReference, Learner, LoopConfig, Paths};
 use purkinje_control::readout::{Init, Units};
@@ -358,7 +357,9 @@ fn transfer_section(r: &mut Report, out: &ExperimentOutput, s: &Summary) {
     let Some(tc) = &out.config.transfer else { return };
     let sec = r.section("Transfer to new movements");
     sec.paragraph(
-        "Each condition's correction, learned on the thesis's target until its stopping rule,          played on each new movement without retraining (zero-shot), then trained on it. MSE          px², mean ± std over runs; the MLP alone played each new target once.",
+        "Each condition's correction, learned on the thesis's target until its stopping rule, \
+         played on each new movement without retraining (zero-shot), then trained on it. MSE \
+         px², mean ± std over runs; the MLP alone played each new target once.",
     );
     if let Some((targets, _)) = &out.transfer {
         sec.list(targets.targets.iter().map(|t| format!("{}: {}", t.name, t.label)));
@@ -372,7 +373,7 @@ fn transfer_section(r: &mut Report, out: &ExperimentOutput, s: &Summary) {
     head.extend(tc.report_steps.iter().map(|k| format!("after {k}")));
     let mut t = Table::new("MSE px² on each new target", head);
     for row in &s.transfer {
-        let ms = |m: f64, sd: f64| fmt_mean_std(&MeanStd { mean: m, std: sd, n: row.runs }, 0);
+        let ms = |m: f64, sd: f64| pm(m, sd, 0);
         let mut cells = vec![
             row.condition.clone(),
             row.target.clone(),
@@ -400,7 +401,11 @@ fn adaptation_section(r: &mut Report, out: &ExperimentOutput, s: &Summary) {
     let Some(ac) = &out.config.adaptation else { return };
     let sec = r.section("Adaptation to a changed arm");
     sec.paragraph(format!(
-        "Each condition learned the target on the nominal arm until its stopping rule; then the          arm changed and the loop went on from its weights for at most {} steps. Recovered:          back within {}× the pre-change best. The MLP alone and the MLP re-trained on {}          samples babbled on the changed arm (babbling counted as robot time) face the same          change. Means ± std over runs.",
+        "Each condition learned the target on the nominal arm until its stopping rule; then the \
+         arm changed and the loop went on from its weights for at most {} steps. Recovered: \
+         back within {}× the pre-change best. The MLP alone and the MLP re-trained on {} \
+         samples babbled on the changed arm (babbling counted as robot time) face the same \
+         change. Means ± std over runs.",
         ac.steps_after, ac.recover_factor, ac.retrain_points
     ));
     sec.list(ac.perturbations.iter().map(|p| {
@@ -424,15 +429,11 @@ fn adaptation_section(r: &mut Report, out: &ExperimentOutput, s: &Summary) {
         ],
     );
     for row in &s.adaptation {
-        let ms =
-            |m: f64, sd: f64, d: usize| fmt_mean_std(&MeanStd { mean: m, std: sd, n: row.runs }, d);
+        let ms = |m: f64, sd: f64, d: usize| pm(m, sd, d);
         let steps = match (row.steps_to_recover, row.steps_to_recover_std) {
-            (Some(m), Some(sd)) => format!(
-                "{} ({}/{} runs)",
-                fmt_mean_std(&MeanStd { mean: m, std: sd, n: row.recovered_runs }, 1),
-                row.recovered_runs,
-                row.runs
-            ),
+            (Some(m), Some(sd)) => {
+                format!("{} ({}/{} runs)", pm(m, sd, 1), row.recovered_runs, row.runs)
+            }
             _ => "never".into(),
         };
         t.push_row([
@@ -467,6 +468,15 @@ fn adaptation_section(r: &mut Report, out: &ExperimentOutput, s: &Summary) {
         "Adaptation findings (rules fixed before any run)",
         check_adaptation(out, &s.adaptation),
     );
+}
+
+/// `mean ± std` (the mean alone when the std is not finite: one run).
+fn pm(mean: f64, std: f64, decimals: usize) -> String {
+    if std.is_finite() {
+        format!("{} ± {}", fmt_num(mean, decimals), fmt_num(std, decimals))
+    } else {
+        fmt_num(mean, decimals)
+    }
 }
 
 /// A table of findings: claim, rule, this run, verdict.
