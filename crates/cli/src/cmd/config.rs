@@ -12,7 +12,8 @@ pub struct Args {
     /// Print the full default config (the one `purkinje run` uses).
     #[arg(long, conflicts_with_all = ["preset", "file"])]
     pub default: bool,
-    /// Print a preset: thesis, full, variants or run.
+    /// Print a preset: thesis, thesis-sensitivity, thesis-bounds, full, variants, run, transfer
+    /// or adaptation.
     #[arg(long, conflicts_with = "file")]
     pub preset: Option<String>,
     /// Print the default arm description (an `ARM.toml` for `--arm`, every parameter).
