@@ -345,3 +345,30 @@ def test_cerebellar_loop_step_by_step(cache_dir):
         purkinje.CerebellarLoop({"no_such_key": 1}, target)
     with pytest.raises(ValueError, match="target"):
         purkinje.CerebellarLoop(loop_cfg)
+
+
+def test_adaptation_and_transfer_from_python(tmp_path, cache_dir):
+    """The two presets' sections from a dict: summary rows as summary.json has them."""
+    assert "adaptation" in purkinje.config("adaptation")
+    assert "transfer" in purkinje.config("transfer")
+    cfg = small_config(steps=2)
+    cfg["adaptation"] = {
+        "steps_after": 2,
+        "retrain_points": 0,
+        "perturbations": [{"name": "tool", "change": {"kind": "tool", "offset_cm": 6.0}}],
+    }
+    cfg["transfer"] = {"targets": [{"kind": "circle", "scale": 0.5}], "report_steps": [1]}
+    summary = purkinje.experiment(
+        purkinje.config(cfg), out=tmp_path / "r", cache=cache_dir, report=False
+    )
+    rows = {r["condition"]: r for r in summary["adaptation"]}
+    assert set(rows) == {"recommended", "mlp-alone"}
+    tool = rows["recommended"]
+    assert tool["perturbation"] == "tool"
+    assert tool["mse_after_change_px2"] > tool["pre_best_mse_px2"]
+    (row,) = summary["transfer"]
+    assert row["target"] == "circle" and set(row["mse_after_steps"]) == {"1"}
+    assert set(summary["transfer_findings"]) >= {"ilc_table_does_not_transfer"}
+    bad = dict(cfg, adaptation=dict(cfg["adaptation"], steps_after=0))
+    with pytest.raises(purkinje.PurkinjeError, match="adaptation.steps_after"):
+        purkinje.config(bad)
