@@ -530,7 +530,7 @@ pub(crate) fn esn_features(
 
 /// An ESN ensemble, through the cache when there is one (it keeps the modules' spectral
 /// radii, the expensive part of a build).
-fn build_esn(
+pub(crate) fn build_esn(
     c: &purkinje_reservoir::EsnEnsembleConfig,
     seed: u64,
     cache: Option<&Path>,

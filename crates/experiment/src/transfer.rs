@@ -38,7 +38,7 @@ use crate::config::{ConditionConfig, ReservoirChoice, TransferConfig};
 use crate::findings::{Finding, Verdict};
 use crate::runner::{
     Event, ExperimentError, ExperimentOutput, Features, JobContext, JobDriver, RunResult,
-    esn_features, io, replay_steps, reservoir_seed, run_dir, stage,
+    build_esn, esn_features, io, replay_steps, reservoir_seed, run_dir, stage,
 };
 
 /// The new targets of an experiment and the MLP alone on each.
@@ -134,11 +134,7 @@ pub(crate) fn run_transfer(
     let esn: Vec<Option<Matrix>> =
         if cfg.conditions.iter().any(|c| c.reservoir == ReservoirChoice::Esn) {
             (cx.events)(Event::Stage(format!("ESN ensemble on the new targets (run {run})")));
-            targets
-                .targets
-                .iter()
-                .map(|t| esn_on(cx, run, &t.target).map(Some))
-                .collect::<Result<_, _>>()?
+            esn_on(cx, run, &targets.targets)?.into_iter().map(Some).collect()
         } else {
             vec![None; targets.targets.len()]
         };
@@ -171,13 +167,31 @@ pub(crate) fn run_transfer(
     results.into_iter().collect()
 }
 
-/// ESN(y_d)'s features on a new target, its input scaled as the thesis target's was.
-fn esn_on(cx: &JobContext<'_>, run: usize, target: &Target) -> Result<Matrix, ExperimentError> {
+/// ESN(y_d)'s features on each new target, the input scaled as the thesis target's was:
+/// through the cache (per target; a hit needs no build), else from one ensemble built once.
+fn esn_on(
+    cx: &JobContext<'_>,
+    run: usize,
+    targets: &[TransferTarget],
+) -> Result<Vec<Matrix>, ExperimentError> {
     let cfg = cx.cfg;
     let scaling = InputScaling::fit(&cx.target.to_matrix()).map_err(stage("input scaling"))?;
-    let input = scaling.apply(&target.to_matrix()).map_err(stage("ESN input"))?;
     let c = purkinje_reservoir::EsnEnsembleConfig { inputs: 2, ..cfg.reservoirs.esn.clone() };
-    Ok(esn_features(&c, reservoir_seed(cfg, "esn", run), &input, cx.cache)?.0)
+    let seed = reservoir_seed(cfg, "esn", run);
+    let built = match cx.cache {
+        Some(_) => None,
+        None => Some(build_esn(&c, seed, None)?),
+    };
+    targets
+        .iter()
+        .map(|t| {
+            let input = scaling.apply(&t.target.to_matrix()).map_err(stage("ESN input"))?;
+            match &built {
+                Some(e) => e.features(&input).map_err(stage("running the ESN ensemble")),
+                None => Ok(esn_features(&c, seed, &input, cx.cache)?.0),
+            }
+        })
+        .collect()
 }
 
 fn read_state(path: &Path) -> Result<LoopState, ExperimentError> {
