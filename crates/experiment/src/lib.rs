@@ -4,7 +4,7 @@
 //!   names the key) and the presets: `thesis` (the thesis's grid in its Keras readout regime),
 //!   `thesis-sensitivity` (that grid at seven Adam rates), `thesis-bounds` (the thesis's
 //!   conditions with e_θ against the clamped angles and bounded corrections), `full`,
-//!   `variants` and `run` (the main job's default).
+//!   `variants`, `run` (the main job's default), `transfer` and `adaptation`.
 //! - [`runner`]: [`runner::run_experiment`] — shared stages once (babbling → MLP → target →
 //!   noise floor → MLP-only repeats), then every condition × run in parallel, each resumable
 //!   from its last completed training step.
@@ -12,6 +12,11 @@
 //!   findings per Adam rate, when the thesis's conditions ran at several rates).
 //! - [`findings`]: the verdicts on the thesis's four findings, by fixed rules
 //!   ([`findings::check_findings`]).
+//! - [`adaptation`]: after each run, the simulated arm changed (a load, a tool, the camera, a
+//!   joint, a drift, another arm) and the loop continued from its weights, beside the MLP alone
+//!   and the MLP re-trained on the changed arm; recovery measures and their findings.
+//! - [`transfer`]: after each run, its correction on new movements (zero-shot, then trained);
+//!   what transfers, by fixed rules.
 //! - [`files`]: one run's files (the step folders, `steps.csv`), written and read in one place.
 //! - [`report`]: `report.md` / `report.html` with the thesis's numbers beside this run's
 //!   (rendered with `purkinje-report`).
@@ -22,6 +27,7 @@
 //! DIR/config.toml                       resolved config (seeds, version)
 //! DIR/shared/{dataset/, ik.json, target.csv, target.npy, target.json, shared.json}
 //! DIR/runs/<condition>/run-<r>/{state.json, steps.csv, result.json, step-<k>/*.npy}
+//! DIR/runs/<condition>/run-<r>/{after-<perturbation>, transfer-<target>}/   (the same files)
 //! DIR/summary.json, DIR/report.md, DIR/report.html, DIR/plots/*.{png,svg}
 //! ```
 
