@@ -140,7 +140,7 @@ fn execute<'py>(
     let callback = on_step.map(Bound::unbind);
     let failure: Mutex<Option<PyErr>> = Mutex::new(None);
     let events = |e: Event| {
-        let Event::Step { condition, run, step, mse_px2, best_mse_px2, done } = e else {
+        let Event::Step { condition, run, branch, step, mse_px2, best_mse_px2, done } = e else {
             return;
         };
         Python::attach(|py| {
@@ -149,6 +149,7 @@ fn execute<'py>(
                 let d = PyDict::new(py);
                 d.set_item("condition", condition)?;
                 d.set_item("run", run)?;
+                d.set_item("branch", branch)?;
                 d.set_item("step", step)?;
                 d.set_item("mse_px2", mse_px2)?;
                 d.set_item("best_mse_px2", best_mse_px2)?;
@@ -213,8 +214,9 @@ fn execute<'py>(
 /// it); `resume` / `force`: continue or overwrite an existing `out`; `report=False` skips the
 /// report; `arm` (an arm file) and `robot_seed` replace the simulated arm and its seed.
 ///
-/// `on_step(event)` is called after every training step with a dict {condition, run, step,
-/// mse_px2, best_mse_px2, done}; when it returns True the run stops after the steps in
+/// `on_step(event)` is called after every training step with a dict {condition, run, branch
+/// (None, or "after-<perturbation>" / "transfer-<target>" after the run), step, mse_px2,
+/// best_mse_px2, done}; when it returns True the run stops after the steps in
 /// progress (saved: `resume=True` continues) and `purkinje.Interrupted` is raised; an
 /// exception it raises stops the run the same way and is re-raised. Ctrl-C stops it too.
 #[pyfunction]

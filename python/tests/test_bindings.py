@@ -358,9 +358,12 @@ def test_adaptation_and_transfer_from_python(tmp_path, cache_dir):
         "perturbations": [{"name": "tool", "change": {"kind": "tool", "offset_cm": 6.0}}],
     }
     cfg["transfer"] = {"targets": [{"kind": "circle", "scale": 0.5}], "report_steps": [1]}
+    branches = set()
     summary = purkinje.experiment(
-        purkinje.config(cfg), out=tmp_path / "r", cache=cache_dir, report=False
+        purkinje.config(cfg), out=tmp_path / "r", cache=cache_dir, report=False,
+        on_step=lambda e: branches.add(e["branch"]),
     )
+    assert branches == {None, "after-tool", "transfer-circle"}
     rows = {r["condition"]: r for r in summary["adaptation"]}
     assert set(rows) == {"recommended", "mlp-alone"}
     tool = rows["recommended"]

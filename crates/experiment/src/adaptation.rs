@@ -263,7 +263,16 @@ fn branch_job(
         lp.set_features(m).map_err(lerr)?;
     }
     let from = lp.state().restart.map_or(0, |r| r.step);
-    let inner = JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features };
+    let branch = format!("after-{}", p.name);
+    let inner = JobDriver {
+        cx,
+        cond,
+        run,
+        dir: &dir,
+        state_path: &state_path,
+        features,
+        branch: Some(&branch),
+    };
     let mut driver = ChangeDriver { inner, perturbation: p, from };
     let ik = &cx.shared.ik;
     lp.run(&mut arm, |y| ik.joints(y), &mut driver).map_err(|e| match e {

@@ -160,7 +160,10 @@ pub enum Event {
         condition: String,
         /// Run.
         run: usize,
-        /// Step.
+        /// The branch after the run (`after-<perturbation>`, `transfer-<target>`), `None` for
+        /// the run itself.
+        branch: Option<String>,
+        /// Step (numbered on from the run's own steps in a branch).
         step: usize,
         /// MSE px².
         mse_px2: f64,
@@ -612,7 +615,8 @@ fn run_job(
         if let Some(Features::Static(m)) = features {
             lp.set_features(m).map_err(lerr)?;
         }
-        let mut driver = JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features };
+        let mut driver =
+            JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features, branch: None };
         lp.run(robot, |p| ik.joints(p), &mut driver).map_err(|e| match e {
             RunError::Loop(e) => lerr(e),
             RunError::Driver(e) => e,
@@ -673,6 +677,8 @@ pub(crate) struct JobDriver<'a> {
     pub(crate) dir: &'a Path,
     pub(crate) state_path: &'a Path,
     pub(crate) features: Option<&'a Features>,
+    /// The branch's folder name (adaptation, transfer), `None` for the run itself.
+    pub(crate) branch: Option<&'a str>,
 }
 
 impl JobDriver<'_> {
@@ -722,6 +728,7 @@ impl<R: Robot + ?Sized> StepDriver<R> for JobDriver<'_> {
         (self.cx.events)(Event::Step {
             condition: self.cond.name.clone(),
             run: self.run,
+            branch: self.branch.map(str::to_string),
             step: out.log.step,
             mse_px2: out.log.mse_px2,
             best_mse_px2: out.log.best_mse_px2,

@@ -210,7 +210,9 @@ fn transfer_job(
     features: Option<&Matrix>,
 ) -> Result<TransferRun, ExperimentError> {
     let base = run_dir(cx.out_dir, &cond.name, run);
-    let dir = base.join(format!("transfer-{}", nt.name));
+    let branch_name = format!("transfer-{}", nt.name);
+    let branch = Some(branch_name.as_str());
+    let dir = base.join(&branch_name);
     let result_path = dir.join("result.json");
     if result_path.exists() {
         let text = std::fs::read_to_string(&result_path).map_err(io("reading result.json"))?;
@@ -248,7 +250,7 @@ fn transfer_job(
             lp.set_features(m).map_err(lerr)?;
         }
         let mut driver =
-            JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features: None };
+            JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features: None, branch };
         let ik = &cx.shared.ik;
         lp.run(robot, |p| ik.joints(p), &mut driver).map_err(|e| match e {
             RunError::Loop(e) => lerr(e),

@@ -244,7 +244,21 @@ fn at_step_changes_the_arm_before_that_step() {
     let text = one("name = \"tool\"\nchange = { kind = \"tool\", offset_cm = 8 }", "at_step = 3");
     let cfg = ExperimentConfig::from_toml(&text, "at.toml").unwrap();
     let tmp = tempfile::tempdir().unwrap();
-    let out = run(&cfg, &opts(tmp.path(), 2)).unwrap();
+    let steps = std::sync::Mutex::new(Vec::new());
+    let events = |e: purkinje_experiment::runner::Event| {
+        if let purkinje_experiment::runner::Event::Step { branch, step, .. } = e {
+            steps.lock().unwrap().push((branch, step));
+        }
+    };
+    let out = run_experiment(&cfg, &opts(tmp.path(), 2), &events).unwrap();
+    // progress events name the branch: the run's steps 0–2, then the branch's from 3
+    let steps = steps.into_inner().unwrap();
+    let tool = Some("after-tool".to_string());
+    assert_eq!(
+        steps.iter().filter(|(b, _)| b.is_none()).map(|s| s.1).collect::<Vec<_>>(),
+        [0, 1, 2]
+    );
+    assert_eq!(steps.iter().find(|(b, _)| *b == tool).map(|s| s.1), Some(3));
     // the run is cut after step 2 (its own cap is 3): steps 0, 1, 2; the branch starts at 3
     let r = out.runs.iter().find(|r| r.condition == "rb").unwrap();
     assert_eq!(r.steps, 3);

@@ -130,6 +130,9 @@ fn robot_source(
     }
 }
 
+/// A progress bar's run: condition, run, branch (`None` for the run itself).
+type BarKey = (String, usize, Option<String>);
+
 /// Runs an experiment with progress bars and returns its summary (summary.json written).
 pub fn execute(
     cfg: &ExperimentConfig,
@@ -160,10 +163,18 @@ pub fn execute(
     if out.quiet {
         multi.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let bars: Mutex<BTreeMap<(String, usize), ProgressBar>> = Mutex::new(BTreeMap::new());
+    // one bar per run and per branch after it; a branch's bar counts from its first step
+    let bars: Mutex<BTreeMap<BarKey, (ProgressBar, usize)>> = Mutex::new(BTreeMap::new());
     let stage_bar: Mutex<Option<ProgressBar>> = Mutex::new(None);
     let max_steps: BTreeMap<String, usize> =
         cfg.conditions.iter().map(|c| (c.name.clone(), c.loop_config.max_steps + 1)).collect();
+    let branch_len = |branch: &str| -> usize {
+        if branch.starts_with("transfer-") {
+            cfg.transfer.as_ref().map_or(1, |t| t.steps() + 1)
+        } else {
+            cfg.adaptation.as_ref().map_or(1, |a| a.steps_after + 1)
+        }
+    };
     let style = ProgressStyle::with_template("{msg:<44} [{bar:30}] {pos}/{len} ({elapsed})")
         .map(|s| s.progress_chars("=> "))
         .ok();
@@ -189,22 +200,31 @@ pub fn execute(
                 bar.set_position(done as u64);
             }
         }
-        Event::Step { condition, run, step, mse_px2, best_mse_px2, done } => {
+        Event::Step { condition, run, branch, step, mse_px2, best_mse_px2, done } => {
             if let Ok(mut bars) = bars.lock() {
-                let len = max_steps.get(&condition).copied().unwrap_or(1) as u64;
-                let bar = bars.entry((condition.clone(), run)).or_insert_with(|| {
+                let len = match &branch {
+                    Some(b) => branch_len(b),
+                    None => max_steps.get(&condition).copied().unwrap_or(1),
+                } as u64;
+                let key = (condition.clone(), run, branch.clone());
+                let (bar, first) = bars.entry(key).or_insert_with(|| {
                     let bar = multi.add(ProgressBar::new(len));
                     if let Some(s) = &style {
                         bar.set_style(s.clone());
                     }
-                    bar
+                    (bar, if branch.is_some() { step } else { 0 })
                 });
-                bar.set_position(step as u64 + 1);
+                let done_steps = (step - (*first).min(step)) as u64 + 1;
+                bar.set_position(done_steps);
+                let name = match &branch {
+                    Some(b) => format!("{condition} run {run} {b}"),
+                    None => format!("{condition} run {run}"),
+                };
                 bar.set_message(format!(
-                    "{condition} run {run}: step {step} {mse_px2:.0} px² (best {best_mse_px2:.0})"
+                    "{name}: step {step} {mse_px2:.0} px² (best {best_mse_px2:.0})"
                 ));
                 if done {
-                    bar.set_length(step as u64 + 1);
+                    bar.set_length(done_steps);
                     bar.finish();
                 }
             }
