@@ -23,17 +23,22 @@ pub const SINE_CENTRE_PCT: f64 = 50.0;
 pub fn sine_commands(loops: usize) -> Vec<Joints> {
     (0..loops * COMMANDS_PER_LOOP)
         .map(|k| {
-            let phase =
-                std::f64::consts::TAU * (k % COMMANDS_PER_LOOP) as f64 / COMMANDS_PER_LOOP as f64;
-            let (a, c) = (SINE_AMPLITUDE_PCT, SINE_CENTRE_PCT);
-            Joints([
-                c + a * phase.cos(),
-                c + a * phase.sin(),
-                c + a * (2.0 * phase).sin(),
-                c + a * (2.0 * phase).sin(),
-            ])
+            sine_pose(
+                std::f64::consts::TAU * (k % COMMANDS_PER_LOOP) as f64 / COMMANDS_PER_LOOP as f64,
+            )
         })
         .collect()
+}
+
+/// The §4.6 pose at loop phase `phase` (rad): J1 a cosine, J2 a sine, J3 and J4 two periods.
+pub(crate) fn sine_pose(phase: f64) -> Joints {
+    let (a, c) = (SINE_AMPLITUDE_PCT, SINE_CENTRE_PCT);
+    Joints([
+        c + a * phase.cos(),
+        c + a * phase.sin(),
+        c + a * (2.0 * phase).sin(),
+        c + a * (2.0 * phase).sin(),
+    ])
 }
 
 /// How the recorded loop is closed so that it repeats seamlessly.

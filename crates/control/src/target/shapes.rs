@@ -23,9 +23,7 @@
 use purkinje_core::{Joints, Pixel, Robot};
 use serde::{Deserialize, Serialize};
 
-use super::record::{
-    COMMANDS_PER_LOOP, RecordError, SINE_AMPLITUDE_PCT, SINE_CENTRE_PCT, play_and_record,
-};
+use super::record::{COMMANDS_PER_LOOP, RecordError, play_and_record, sine_pose};
 use super::{Target, TargetError};
 use crate::workspace::Extent;
 
@@ -230,17 +228,8 @@ fn shape(base: &Target, scale: f64, f: impl Fn(f64) -> (f64, f64)) -> Vec<Pixel>
 /// The §4.6 joint sines at `speed` × their frequency, `ticks` commands (speed 1: the
 /// thesis's [`super::record::sine_commands`]).
 pub fn sine_commands_at(speed: f64, ticks: usize) -> Vec<Joints> {
-    let (a, c) = (SINE_AMPLITUDE_PCT, SINE_CENTRE_PCT);
     (0..ticks)
-        .map(|k| {
-            let phase = std::f64::consts::TAU * speed * k as f64 / COMMANDS_PER_LOOP as f64;
-            Joints([
-                c + a * phase.cos(),
-                c + a * phase.sin(),
-                c + a * (2.0 * phase).sin(),
-                c + a * (2.0 * phase).sin(),
-            ])
-        })
+        .map(|k| sine_pose(std::f64::consts::TAU * speed * k as f64 / COMMANDS_PER_LOOP as f64))
         .collect()
 }
 
