@@ -37,7 +37,7 @@ use purkinje_analysis::metrics::MeanStd;
 use purkinje_analysis::stats::compare;
 use purkinje_arm::SimArm;
 use purkinje_control::babble::{BabbleConfig, babble};
-use purkinje_control::cerebellum::{CerebellarLoop, LoopConfig, LoopState, RunError, StepDriver};
+use purkinje_control::cerebellum::{CerebellarLoop, LoopConfig, LoopState, StepDriver};
 use purkinje_control::movement::{MovementTiming, play};
 use purkinje_control::target::mse_px2;
 use purkinje_core::io::write_json;
@@ -52,8 +52,8 @@ use serde::{Deserialize, Serialize};
 use crate::config::{AdaptationConfig, ConditionConfig, PerturbationConfig, ReservoirChoice};
 use crate::findings::{Finding, Verdict};
 use crate::runner::{
-    Event, ExperimentError, ExperimentOutput, Features, JobContext, JobDriver, RunResult, io,
-    replay_steps, run_dir, stage, warm_up_robot,
+    Event, ExperimentError, ExperimentOutput, Features, JobContext, JobDriver, RunResult, drive,
+    io, read_json, replay_steps, result_of, run_dir, stage, warm_up_robot,
 };
 use crate::summary::PairTest;
 
@@ -134,11 +134,6 @@ fn set_change(arm: &mut SimArm, p: &PerturbationConfig, i: usize) -> Result<(), 
     arm.set_changes(&[(p.change.clone(), p.amount(i))]).map_err(stage("perturbing the arm"))
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ExperimentError> {
-    let text = std::fs::read_to_string(path).map_err(io(format!("reading {}", path.display())))?;
-    serde_json::from_str(&text).map_err(io(format!("parsing {}", path.display())))
-}
-
 /// The perturbation's name as a folder.
 fn branch_dir(base: &Path, p: &PerturbationConfig) -> PathBuf {
     base.join(format!("after-{}", p.name))
@@ -205,12 +200,7 @@ pub(crate) fn run_adaptation(
         Job::Branch(c, p) => {
             let cond = &cfg.conditions[c];
             let f = features.iter().find(|(k, _)| *k == cond.reservoir).map(|(_, f)| f);
-            let phase1 = phase1.iter().find(|r| r.condition == cond.name).ok_or_else(|| {
-                ExperimentError::Stage {
-                    stage: "adaptation".into(),
-                    source: format!("no result of condition {} run {run}", cond.name).into(),
-                }
-            })?;
+            let phase1 = result_of(phase1, cond, run)?;
             branch_job(cx, ac, cond, run, phase1, &ac.perturbations[p], f)
         }
         Job::Retrained(p) => baseline_job(cx, ac, run, &ac.perturbations[p], true),
@@ -256,12 +246,6 @@ fn branch_job(
         lp.restart();
         lp
     };
-    if let Some(w) = cx.shared.info.workspace_px {
-        lp.set_workspace(w);
-    }
-    if let Some(Features::Static(m)) = features {
-        lp.set_features(m).map_err(lerr)?;
-    }
     let from = lp.state().restart.map_or(0, |r| r.step);
     let branch = format!("after-{}", p.name);
     let inner = JobDriver {
@@ -274,11 +258,7 @@ fn branch_job(
         branch: Some(&branch),
     };
     let mut driver = ChangeDriver { inner, perturbation: p, from };
-    let ik = &cx.shared.ik;
-    lp.run(&mut arm, |y| ik.joints(y), &mut driver).map_err(|e| match e {
-        RunError::Loop(e) => lerr(e),
-        RunError::Driver(e) => e,
-    })?;
+    drive(cx, cond, run, &mut lp, &mut arm, features.and_then(Features::fixed), &mut driver)?;
     let s = lp.state();
     let result = AdaptationRun {
         condition: cond.name.clone(),

@@ -443,6 +443,16 @@ pub(crate) enum Features {
     Theta { ensemble: Arc<EsnEnsemble>, scaling: InputScaling },
 }
 
+impl Features {
+    /// The fixed matrix (reBASICS, ESN(y_d)); `None` for features recomputed every step.
+    pub(crate) fn fixed(&self) -> Option<&Matrix> {
+        match self {
+            Features::Static(m) => Some(m),
+            Features::Theta { .. } => None,
+        }
+    }
+}
+
 pub(crate) fn reservoir_seed(cfg: &ExperimentConfig, kind: &str, run: usize) -> u64 {
     derive_seed(cfg.seeds.reservoir, kind, run as u64)
 }
@@ -579,6 +589,53 @@ pub(crate) struct JobContext<'a> {
     pub(crate) cache: Option<&'a Path>,
 }
 
+/// Reads one of the results' JSON files (a loop's state, a finished job's result).
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ExperimentError> {
+    let text = std::fs::read_to_string(path).map_err(io(format!("reading {}", path.display())))?;
+    serde_json::from_str(&text).map_err(io(format!("parsing {}", path.display())))
+}
+
+/// The run's own result among `results` (a branch starts from it).
+pub(crate) fn result_of<'a>(
+    results: &'a [RunResult],
+    cond: &ConditionConfig,
+    run: usize,
+) -> Result<&'a RunResult, ExperimentError> {
+    results.iter().find(|r| r.condition == cond.name).ok_or_else(|| ExperimentError::Stage {
+        stage: "branches after the runs".into(),
+        source: format!("no result of condition {} run {run}", cond.name).into(),
+    })
+}
+
+/// Runs a job's loop to its stop with `driver`: the workspace box and the static features
+/// (when given) set first; errors carry the condition and run.
+pub(crate) fn drive<R, D>(
+    cx: &JobContext<'_>,
+    cond: &ConditionConfig,
+    run: usize,
+    lp: &mut CerebellarLoop,
+    robot: &mut R,
+    features: Option<&Matrix>,
+    driver: &mut D,
+) -> Result<(), ExperimentError>
+where
+    R: Robot + ?Sized,
+    D: StepDriver<R, Error = ExperimentError>,
+{
+    let lerr = |source| ExperimentError::Loop { condition: cond.name.clone(), run, source };
+    if let Some(w) = cx.shared.info.workspace_px {
+        lp.set_workspace(w);
+    }
+    if let Some(m) = features {
+        lp.set_features(m).map_err(lerr)?;
+    }
+    let ik = &cx.shared.ik;
+    lp.run(robot, |p| ik.joints(p), driver).map_err(|e| match e {
+        RunError::Loop(e) => lerr(e),
+        RunError::Driver(e) => e,
+    })
+}
+
 fn run_job(
     cx: &JobContext<'_>,
     cond: &ConditionConfig,
@@ -589,16 +646,13 @@ fn run_job(
     let dir = run_dir(cx.out_dir, &cond.name, run);
     let result_path = dir.join("result.json");
     if result_path.exists() {
-        let text = std::fs::read_to_string(&result_path).map_err(io("reading result.json"))?;
-        return serde_json::from_str(&text).map_err(io("parsing result.json"));
+        return read_json(&result_path);
     }
     let lerr = |source| ExperimentError::Loop { condition: cond.name.clone(), run, source };
     let state_path = dir.join("state.json");
-    let ik = &shared.ik;
     let lp = source.with(cfg, Some(&shared.target.commands), |robot| {
         let mut lp = if state_path.exists() {
-            let text = std::fs::read_to_string(&state_path).map_err(io("reading state.json"))?;
-            let state: LoopState = serde_json::from_str(&text).map_err(io("parsing state.json"))?;
+            let state: LoopState = read_json(&state_path)?;
             if source.is_simulated() {
                 replay_steps(robot, &dir, 0..state.step, &cond.loop_config.timing)?;
             }
@@ -609,18 +663,10 @@ fn run_job(
                 .map_err(lerr)?
                 .with_init_seed(derive_seed(cfg.seeds.reservoir, "readout", run as u64))
         };
-        if let Some(w) = shared.info.workspace_px {
-            lp.set_workspace(w);
-        }
-        if let Some(Features::Static(m)) = features {
-            lp.set_features(m).map_err(lerr)?;
-        }
+        let fixed = features.and_then(Features::fixed);
         let mut driver =
             JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features, branch: None };
-        lp.run(robot, |p| ik.joints(p), &mut driver).map_err(|e| match e {
-            RunError::Loop(e) => lerr(e),
-            RunError::Driver(e) => e,
-        })?;
+        drive(cx, cond, run, &mut lp, robot, fixed, &mut driver)?;
         Ok(lp)
     })?;
     let result = RunResult::of(&cond.name, run, lp.state());

@@ -20,12 +20,11 @@
 //! exactly), so jobs are independent, bit-identical whatever the thread count, and resumable.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use purkinje_analysis::metrics::MeanStd;
 use purkinje_report::doc::fmt_num;
 
-use purkinje_control::cerebellum::{CerebellarLoop, LoopConfig, LoopState, RunError};
+use purkinje_control::cerebellum::{CerebellarLoop, LoopConfig, LoopState};
 use purkinje_control::movement::{MovementTiming, play};
 use purkinje_control::target::{NewTarget, Target, mse_px2};
 use purkinje_core::io::write_json;
@@ -38,7 +37,8 @@ use crate::config::{ConditionConfig, ReservoirChoice, TransferConfig};
 use crate::findings::{Finding, Verdict};
 use crate::runner::{
     Event, ExperimentError, ExperimentOutput, Features, JobContext, JobDriver, RunResult,
-    build_esn, esn_features, io, replay_steps, reservoir_seed, run_dir, stage,
+    build_esn, drive, esn_features, io, read_json, replay_steps, reservoir_seed, result_of,
+    run_dir, stage,
 };
 
 /// The new targets of an experiment and the MLP alone on each.
@@ -146,17 +146,9 @@ pub(crate) fn run_transfer(
         let static_features = match cond.reservoir {
             ReservoirChoice::Esn => esn[t].as_ref(),
             ReservoirChoice::None => None,
-            kind => features.iter().find(|(k, _)| *k == kind).and_then(|(_, f)| match f {
-                Features::Static(m) => Some(&**m),
-                Features::Theta { .. } => None,
-            }),
+            kind => features.iter().find(|(k, _)| *k == kind).and_then(|(_, f)| f.fixed()),
         };
-        let phase1 = phase1.iter().find(|r| r.condition == cond.name).ok_or_else(|| {
-            ExperimentError::Stage {
-                stage: "transfer".into(),
-                source: format!("no result of condition {} run {run}", cond.name).into(),
-            }
-        })?;
+        let phase1 = result_of(phase1, cond, run)?;
         transfer_job(cx, tc, cond, run, phase1, &targets.targets[t], static_features)
     };
     let results: Vec<Result<TransferRun, ExperimentError>> = if cx.source.is_simulated() {
@@ -194,11 +186,6 @@ fn esn_on(
         .collect()
 }
 
-fn read_state(path: &Path) -> Result<LoopState, ExperimentError> {
-    let text = std::fs::read_to_string(path).map_err(io(format!("reading {}", path.display())))?;
-    serde_json::from_str(&text).map_err(io(format!("parsing {}", path.display())))
-}
-
 /// One condition's run-`run` correction on one new target.
 fn transfer_job(
     cx: &JobContext<'_>,
@@ -215,8 +202,7 @@ fn transfer_job(
     let dir = base.join(&branch_name);
     let result_path = dir.join("result.json");
     if result_path.exists() {
-        let text = std::fs::read_to_string(&result_path).map_err(io("reading result.json"))?;
-        return serde_json::from_str(&text).map_err(io("parsing result.json"));
+        return read_json(&result_path);
     }
     let steps = tc.steps();
     let config = LoopConfig { max_steps: steps, patience: steps + 1, ..cond.loop_config.clone() };
@@ -229,33 +215,23 @@ fn transfer_job(
             replay_steps(robot, &base, 0..phase1.steps, &timing)?;
         }
         let mut lp = if state_path.exists() {
-            let state = read_state(&state_path)?;
+            let state = read_json::<LoopState>(&state_path)?;
             if simulated {
                 let from = state.restart.map_or(state.step, |r| r.step);
                 replay_steps(robot, &dir, from..state.step, &timing)?;
             }
             CerebellarLoop::from_state(config, nt.target.clone(), state).map_err(lerr)?
         } else {
-            let state = read_state(&base.join("state.json"))?;
+            let state = read_json::<LoopState>(&base.join("state.json"))?;
             let mut lp =
                 CerebellarLoop::from_state(config, cx.target.clone(), state).map_err(lerr)?;
             lp.retarget(nt.target.clone()).map_err(lerr)?;
             lp.restart();
             lp
         };
-        if let Some(w) = cx.shared.info.workspace_px {
-            lp.set_workspace(w);
-        }
-        if let Some(m) = features {
-            lp.set_features(m).map_err(lerr)?;
-        }
         let mut driver =
             JobDriver { cx, cond, run, dir: &dir, state_path: &state_path, features: None, branch };
-        let ik = &cx.shared.ik;
-        lp.run(robot, |p| ik.joints(p), &mut driver).map_err(|e| match e {
-            RunError::Loop(e) => lerr(e),
-            RunError::Driver(e) => e,
-        })?;
+        drive(cx, cond, run, &mut lp, robot, features, &mut driver)?;
         Ok(lp)
     })?;
     let s = lp.state();
