@@ -59,10 +59,10 @@
 use rand::RngExt as _;
 
 use purkinje_core::seed::ChaCha8Rng;
-use purkinje_core::{Joints, N_JOINTS, Pixel, Robot, RobotError, hold_and_read};
+use purkinje_core::{Joints, N_JOINTS, Pixel, Robot, RobotError};
 
 use super::config::BabbleConfig;
-use super::sample_from;
+use super::{hold_sample, rest_if_due};
 use crate::dataset::Sample;
 
 /// A standard normal variate (Box–Muller, one of the pair).
@@ -266,9 +266,7 @@ pub(crate) fn goal<R: Robot + ?Sized>(
     let mut path: Option<(Pixel, Pixel, usize)> = None;
     let mut paths_since_home = 0usize;
     for i in 0..total {
-        if i > 0 && timing.rest_every > 0 && (i as u64).is_multiple_of(timing.rest_every) {
-            robot.home(timing.rest_ticks.max(1))?;
-        }
+        rest_if_due(robot, &timing, i)?;
         let (command, goal, is_home) = match path {
             None => (Joints::home(), home_pixel, true),
             Some((from, to, done)) => {
@@ -282,12 +280,9 @@ pub(crate) fn goal<R: Robot + ?Sized>(
             }
         };
         let command = command.clamped_command();
-        let reading = hold_and_read(robot, command, &timing)?;
-        let seen = reading.seen.and_then(|o| o.pixel);
-        samples.push(match reading.seen {
-            Some(obs) => sample_from(command, &obs, true),
-            None => sample_from(command, &reading.last, false),
-        });
+        let (sample, seen) = hold_sample(robot, command, &timing)?;
+        let seen = seen.and_then(|o| o.pixel);
+        samples.push(sample);
 
         if let Some(pixel) = seen {
             let w = if is_home {

@@ -29,7 +29,7 @@ use rand::RngExt as _;
 
 use purkinje_core::seed::{ChaCha8Rng, derive_seed, rng};
 use purkinje_core::units::TICK_S;
-use purkinje_core::{Joints, N_JOINTS, Observation, Robot, RobotError, hold_and_read};
+use purkinje_core::{HoldTiming, Joints, N_JOINTS, Observation, Robot, RobotError, hold_and_read};
 
 use crate::dataset::{Dataset, Provenance, Sample};
 
@@ -111,9 +111,7 @@ fn held<R: Robot + ?Sized>(
     let mut samples = Vec::with_capacity(total);
     let mut command = Joints::home();
     for i in 0..total {
-        if i > 0 && timing.rest_every > 0 && (i as u64).is_multiple_of(timing.rest_every) {
-            robot.home(timing.rest_ticks.max(1))?;
-        }
+        rest_if_due(robot, &timing, i)?;
         for j in 0..N_JOINTS {
             command[j] = match config.mode {
                 BabbleMode::Step => {
@@ -124,15 +122,37 @@ fn held<R: Robot + ?Sized>(
                 _ => r.random_range(lo..=hi),
             };
         }
-        let command = command.clamped_command();
-        let reading = hold_and_read(robot, command, &timing)?;
-        samples.push(match reading.seen {
-            Some(obs) => sample_from(command, &obs, true),
-            None => sample_from(command, &reading.last, false),
-        });
+        samples.push(hold_sample(robot, command.clamped_command(), &timing)?.0);
         progress(i + 1, total);
     }
     Ok(samples)
+}
+
+/// Algorithm 1's rest: home and `rest_ticks` of rest before every `rest_every`-th sample.
+fn rest_if_due<R: Robot + ?Sized>(
+    robot: &mut R,
+    timing: &HoldTiming,
+    i: usize,
+) -> Result<(), RobotError> {
+    if i > 0 && timing.rest_every > 0 && (i as u64).is_multiple_of(timing.rest_every) {
+        robot.home(timing.rest_ticks.max(1))?;
+    }
+    Ok(())
+}
+
+/// One held sample (Algorithm 1): `command` held and read; the sample, and the observation it
+/// was read from when the ball was seen.
+fn hold_sample<R: Robot + ?Sized>(
+    robot: &mut R,
+    command: Joints,
+    timing: &HoldTiming,
+) -> Result<(Sample, Option<Observation>), RobotError> {
+    let reading = hold_and_read(robot, command, timing)?;
+    let sample = match &reading.seen {
+        Some(obs) => sample_from(command, obs, true),
+        None => sample_from(command, &reading.last, false),
+    };
+    Ok((sample, reading.seen))
 }
 
 /// Continuous babbling: smooth random segments per joint, every tick a sample.
