@@ -608,7 +608,8 @@ mod tests {
         }
     }
 
-    fn all_kinds() -> Vec<Change> {
+    /// One change of every kind (an arm swap both unresolved and resolved).
+    pub(super) fn all_kinds() -> Vec<Change> {
         vec![
             Change::Load { mass_kg: 0.3, upper_arm_kg: 0.5, forearm_kg: 0.4 },
             Change::Tool { offset_cm: 5.0 },
@@ -762,13 +763,7 @@ mod arm_tests {
     const SEED: u64 = 3;
 
     fn rampable() -> Vec<Change> {
-        vec![
-            Change::Load { mass_kg: 0.3, upper_arm_kg: 0.5, forearm_kg: 0.4 },
-            Change::Tool { offset_cm: 5.0 },
-            Change::Camera { shift_px: [10.0, -5.0], roll_deg: 2.0 },
-            Change::Joint { joint: 4, friction: 2.0, lag: 1.5 },
-            Change::Drift { bias_kpa: 5.0, friction_log_sigma: 0.2, seed: 7 },
-        ]
+        super::tests::all_kinds().into_iter().filter(Change::is_rampable).collect()
     }
 
     /// A lifting posture away from home.
