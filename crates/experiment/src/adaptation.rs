@@ -30,7 +30,6 @@
 //! scheduled), so jobs are independent, bit-identical whatever the thread count, and
 //! resumable.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use purkinje_analysis::metrics::MeanStd;
@@ -627,11 +626,6 @@ pub fn check_adaptation(out: &ExperimentOutput, rows: &[AdaptationSummary]) -> V
             }),
         ),
     ]
-}
-
-/// Verdicts by key, for `summary.json`.
-pub fn verdicts(findings: &[Finding]) -> BTreeMap<String, String> {
-    findings.iter().map(|f| (f.key.to_string(), f.verdict.text().to_string())).collect()
 }
 
 #[cfg(test)]

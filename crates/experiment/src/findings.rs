@@ -78,6 +78,11 @@ pub struct Finding {
     pub verdict: Verdict,
 }
 
+/// Verdicts by key ("holds", "does not hold", "not tested"), as `summary.json` has them.
+pub fn verdicts(findings: &[Finding]) -> std::collections::BTreeMap<String, String> {
+    findings.iter().map(|f| (f.key.to_string(), f.verdict.text().to_string())).collect()
+}
+
 fn mean(v: &[f64]) -> f64 {
     MeanStd::of(v).mean
 }

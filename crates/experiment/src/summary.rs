@@ -14,11 +14,10 @@ use serde::{Deserialize, Serialize};
 use purkinje_control::cerebellum::{AngleReference, Lead, Learner, LoopConfig};
 use purkinje_report::ConditionCurves;
 
-use crate::findings::{FindingsInput, check_findings};
+use crate::findings::{FindingsInput, check_findings, verdicts};
 
 use crate::adaptation::{
     AdaptationSummary, AdaptationTest, adaptation_tests, check_adaptation, summarize_adaptation,
-    verdicts,
 };
 use crate::config::{ExperimentConfig, ReservoirChoice, THESIS_CONDITIONS};
 use crate::runner::{ExperimentOutput, RunResult};
@@ -299,10 +298,7 @@ fn sensitivity(out: &ExperimentOutput, conditions: &[ConditionSummary]) -> Vec<S
                     },
                 );
             }
-            let findings = check_findings(&findings_input(out, g))
-                .into_iter()
-                .map(|f| (f.key.to_string(), f.verdict.text().to_string()))
-                .collect();
+            let findings = verdicts(&check_findings(&findings_input(out, g)));
             Sensitivity { learning_rate: g.learning_rate, conditions: points, findings }
         })
         .collect()
@@ -426,10 +422,7 @@ pub fn summarize(out: &ExperimentOutput, seconds: f64) -> Summary {
     let transfer_findings = if transfer.is_empty() {
         BTreeMap::new()
     } else {
-        check_transfer(out, &transfer)
-            .into_iter()
-            .map(|f| (f.key.to_string(), f.verdict.text().to_string()))
-            .collect()
+        verdicts(&check_transfer(out, &transfer))
     };
     Summary {
         name: cfg.name.clone(),

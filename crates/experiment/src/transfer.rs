@@ -1,7 +1,7 @@
 //! Transfer to new movements ([`TransferConfig`], the `transfer` preset).
 //!
 //! After a condition's run has learned the thesis's target and stopped (holding its best
-//! weights), the same correction plays each new target ([`NewTarget`]) without retraining —
+//! weights), the same correction plays each new target ([`NewTarget`](purkinje_control::target::NewTarget)) without retraining —
 //! the zero-shot movement — and then trains on it for `max(report_steps)` steps with the
 //! condition's own learner, from those weights (the loop's
 //! [`CerebellarLoop::restart`]). The MLP alone plays each new target once on a fresh,
@@ -26,7 +26,7 @@ use purkinje_report::doc::fmt_num;
 
 use purkinje_control::cerebellum::{CerebellarLoop, LoopConfig, LoopState};
 use purkinje_control::movement::{MovementTiming, play};
-use purkinje_control::target::{NewTarget, Target, mse_px2};
+use purkinje_control::target::{Target, mse_px2};
 use purkinje_core::io::write_json;
 use purkinje_core::{Joints, Matrix};
 use purkinje_reservoir::InputScaling;
@@ -44,14 +44,14 @@ use crate::runner::{
 /// The new targets of an experiment and the MLP alone on each.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TransferTargets {
-    /// One per configured [`NewTarget`], in order.
+    /// One per configured [`purkinje_control::target::NewTarget`], in order.
     pub targets: Vec<TransferTarget>,
 }
 
 /// One new target.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TransferTarget {
-    /// Its name ([`NewTarget::name`], a folder name).
+    /// Its name ([`purkinje_control::target::NewTarget::name`], a folder name).
     pub name: String,
     /// Its description.
     pub label: String,
@@ -244,11 +244,6 @@ fn transfer_job(
     };
     write_json(&result_path, &result).map_err(io("writing result.json"))?;
     Ok(result)
-}
-
-/// The target names of a config, in order (for reports).
-pub fn target_names(tc: &TransferConfig) -> Vec<String> {
-    tc.targets.iter().map(NewTarget::name).collect()
 }
 
 /// One condition on one new target, over its runs (`summary.json`'s `transfer`).

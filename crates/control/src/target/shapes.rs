@@ -150,11 +150,6 @@ impl NewTarget {
         Ok(())
     }
 
-    /// Whether [`NewTarget::build`] plays it on the robot (the sines).
-    pub fn needs_robot(&self) -> bool {
-        matches!(self, Self::Sines { .. })
-    }
-
     /// The new target, as long as `base` (the thesis target); the sines are recorded on
     /// `robot` after settling `settle_ticks` at their first command. Every point must lie
     /// inside the bounding box of `workspace` (when given) and `base`.
