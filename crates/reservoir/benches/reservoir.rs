@@ -102,7 +102,7 @@ fn esn(c: &mut Criterion) {
         b.iter(|| {
             let mut acc = [0.0f64; 8];
             for _ in 0..608 {
-                for ch in black_box(&m.w_t).chunks_exact(8) {
+                for ch in black_box(m.w.as_slice()).chunks_exact(8) {
                     for k in 0..8 {
                         acc[k] += ch[k];
                     }

@@ -22,6 +22,8 @@
 
 use faer::{Mat, Par};
 
+use crate::kernel::Panels;
+
 /// The QR iteration did not converge (never seen on finite input).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("eigenvalue iteration did not converge for a {n} x {n} matrix")]
@@ -39,10 +41,28 @@ pub const KRYLOV_FROM: usize = 500;
 
 /// The spectral radius of the row-major `n × n` matrix `a`: the largest eigenvalue modulus.
 pub fn spectral_radius(n: usize, a: &[f64]) -> Result<f64, EigenError> {
-    if n >= KRYLOV_FROM
-        && let Some(k) = crate::krylov::arnoldi_radius(n, a)?
-    {
-        return Ok(k.radius);
+    spectral_radius_of(n, a, None)
+}
+
+/// [`spectral_radius`], given `a` also in row panels when the caller has them (Arnoldi's
+/// products run on them; built here when needed and not given).
+pub(crate) fn spectral_radius_of(
+    n: usize,
+    a: &[f64],
+    panels: Option<&Panels<f64>>,
+) -> Result<f64, EigenError> {
+    if n >= KRYLOV_FROM {
+        let own;
+        let p = match panels {
+            Some(p) => p,
+            None => {
+                own = Panels::from_rows(n, a, |v| v);
+                &own
+            }
+        };
+        if let Some(k) = crate::krylov::arnoldi_radius_panels(p)? {
+            return Ok(k.radius);
+        }
     }
     let ev = if n < FAER_FROM { eigenvalues_hqr(n, a)? } else { eigenvalues_faer(n, a)? };
     Ok(ev.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max))

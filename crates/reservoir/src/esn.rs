@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use crate::config::{Dtype, EsnEnsembleConfig};
 use crate::error::ReservoirError;
 use crate::module::EsnModule;
-use crate::rebasics::{CACHE_FORMAT_VERSION, read_json};
+use crate::rebasics::read_json;
 use serde::{Deserialize, Serialize};
 
 /// The seed label of ESN-ensemble module k's recurrent stream (`W`, its mask, the readout
@@ -26,6 +26,11 @@ pub const ESN_LABEL: &str = "esn.module";
 /// ensembles with the same seed that differ only in their input (`y_d` vs `[y_d; θ]`), leak,
 /// g or warm-up share their recurrent weights and the expensive ρ(W).
 pub const ESN_INPUT_LABEL: &str = "esn.module.input";
+
+/// The ESN caches' format (radii and features), bumped apart from reBASICS's
+/// [`crate::rebasics::CACHE_FORMAT_VERSION`]: 3 since Arnoldi's products run on row panels
+/// (issue 12), which changes the last bits of ρ for N ≥ 500 not a multiple of 8.
+pub const ESN_CACHE_FORMAT_VERSION: u32 = 3;
 
 /// What the radii cache stores: ρ(W) of modules 0, 1, … before rescaling, as `f64::to_bits`.
 /// ρ(W) depends only on the recurrent draw, so the entry is keyed by N, p and the seed alone.
@@ -124,7 +129,7 @@ impl EsnEnsemble {
         if path.exists() {
             let bad = |problem: String| ReservoirError::CacheFormat { path: path.clone(), problem };
             let meta: RadiiCacheMeta = read_json(&path).map_err(bad)?;
-            if meta.format_version == CACHE_FORMAT_VERSION
+            if meta.format_version == ESN_CACHE_FORMAT_VERSION
                 && meta.neurons == config.neurons
                 && meta.connectivity.to_bits() == config.connectivity.to_bits()
                 && meta.seed == seed
@@ -136,7 +141,7 @@ impl EsnEnsemble {
         let built = Self::build_with(config, seed, &known)?;
         if !hit {
             let meta = RadiiCacheMeta {
-                format_version: CACHE_FORMAT_VERSION,
+                format_version: ESN_CACHE_FORMAT_VERSION,
                 neurons: config.neurons,
                 connectivity: config.connectivity,
                 seed,
@@ -179,7 +184,7 @@ impl EsnEnsemble {
             let bad =
                 |problem: String| ReservoirError::CacheFormat { path: meta_path.clone(), problem };
             let meta: FeaturesCacheMeta = read_json(&meta_path).map_err(bad)?;
-            if meta.format_version == CACHE_FORMAT_VERSION
+            if meta.format_version == ESN_CACHE_FORMAT_VERSION
                 && &meta.config == config
                 && meta.seed == seed
                 && meta.input_sha256 == input_sha256
@@ -198,7 +203,7 @@ impl EsnEnsemble {
         let features = ensemble.features(input)?;
         features.write_npy(&npy)?;
         let meta = FeaturesCacheMeta {
-            format_version: CACHE_FORMAT_VERSION,
+            format_version: ESN_CACHE_FORMAT_VERSION,
             config: config.clone(),
             seed,
             input_sha256,
@@ -370,7 +375,7 @@ mod tests {
         let input = sine_input(200);
         let f64_ = EsnEnsemble::build(&c64, 3).unwrap().features(&input).unwrap();
         let e32 = EsnEnsemble::build(&c32, 3).unwrap();
-        assert!(e32.modules.iter().all(|m| m.single.is_some() && m.w_t.is_empty()));
+        assert!(e32.modules.iter().all(|m| m.single.is_some() && m.w.is_empty()));
         let f32_ = e32.features(&input).unwrap();
         let worst = f64_.data.iter().zip(&f32_.data).map(|(a, b)| (a - b).abs());
         assert!(worst.fold(0.0, f64::max) < 1e-3, "f32 drifts from f64");

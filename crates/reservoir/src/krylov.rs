@@ -30,6 +30,7 @@
 //! the result depends on nothing but the matrix.
 
 use crate::eigen::{self, EigenError};
+use crate::kernel::Panels;
 
 /// First step count at which convergence is checked.
 pub const CHECK_FROM: usize = 240;
@@ -56,7 +57,13 @@ pub struct KrylovRadius {
 /// ρ of the row-major `n × n` matrix `a` by Arnoldi (module docs), or `None` when it did not
 /// converge (then use the dense solve). `Err` only if the small QR iteration fails.
 pub fn arnoldi_radius(n: usize, a: &[f64]) -> Result<Option<KrylovRadius>, EigenError> {
-    assert_eq!(a.len(), n * n, "matrix data does not match its size");
+    arnoldi_radius_panels(&Panels::from_rows(n, a, |v| v))
+}
+
+/// [`arnoldi_radius`] of a matrix in row panels (its products on [`crate::kernel`]; the same
+/// bits as the row-major product, each `(A x)_i` summed over j ascending from 0).
+pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, EigenError> {
+    let n = a.size();
     let max_steps = MAX_STEPS.min(n.saturating_sub(1));
     if max_steps < CHECK_FROM {
         return Ok(None);
@@ -74,7 +81,8 @@ pub fn arnoldi_radius(n: usize, a: &[f64]) -> Result<Option<KrylovRadius>, Eigen
     let mut coef = vec![0.0; max_steps + 1];
     let mut previous: Option<f64> = None;
     for j in 0..max_steps {
-        matvec(n, a, &v[j * n..(j + 1) * n], &mut w);
+        w.fill(0.0);
+        a.mul_acc(&v[j * n..(j + 1) * n], &mut w);
         // Classical Gram–Schmidt, w ← w − V_j (V_jᵀ w), repeated once when the first pass
         // cancelled more than 1 − 1/√2 of w's norm (the DGKS criterion).
         let mut before = dot(&w, &w).sqrt();
@@ -150,25 +158,6 @@ fn normalise(x: &mut [f64]) {
     let s = dot(x, x).sqrt();
     for v in x {
         *v /= s;
-    }
-}
-
-/// `y = A x` for row-major A: eight rows at a time (independent sums, each in a fixed order).
-fn matvec(n: usize, a: &[f64], x: &[f64], y: &mut [f64]) {
-    let mut rows = a.chunks_exact(8 * n);
-    let mut out = y.chunks_exact_mut(8);
-    for (block, yb) in (&mut rows).zip(&mut out) {
-        let mut s = [0.0f64; 8];
-        for (j, &xj) in x.iter().enumerate() {
-            for (l, sl) in s.iter_mut().enumerate() {
-                *sl += block[l * n + j] * xj;
-            }
-        }
-        yb.copy_from_slice(&s);
-    }
-    let done = (n / 8) * 8;
-    for i in done..n {
-        y[i] = dot(&a[i * n..(i + 1) * n], x);
     }
 }
 

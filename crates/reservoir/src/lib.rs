@@ -8,7 +8,8 @@
 //! - [`module`]: one Simple-ESN module, eq. 2.1
 //!   `x(t) = (1 − α) x(t−1) + α tanh(W_in [1; u(t)] + W x(t−1))`, W rescaled to spectral
 //!   radius g by an exact eigenvalue solve ([`eigen`]; for large N the spectral radius alone
-//!   by Arnoldi, [`krylov`]).
+//!   by Arnoldi, [`krylov`]); its `W x` runs on [`kernel`] (W in row panels, AVX2/AVX-512
+//!   chosen at run time, the same bits on every CPU).
 //! - [`esn`]: the [`EsnEnsemble`] (M modules driven by the normalised trajectory, 8 warm-up
 //!   steps discarded) and [`InputScaling`].
 //! - [`rebasics`]: [`Rebasics`] — pulse-driven modules redrawn until their readout varies,
@@ -30,6 +31,7 @@ pub mod config;
 pub mod eigen;
 pub mod error;
 pub mod esn;
+pub mod kernel;
 pub mod krylov;
 pub mod module;
 pub mod rebasics;

@@ -10,12 +10,14 @@
 //! ([`EsnModule::draw`], reBASICS's candidates). [`EsnModule::draw_split`] (the ESN ensemble)
 //! draws `W`, its mask and the readout unit from one stream and `W_in` from another, so
 //! modules that differ only in their input dimension share `W`, ρ(W) and the readout unit.
-//! `W` is rescaled by `g / ρ(W)` with ρ the exact spectral radius ([`crate::eigen`]).
+//! `W` is rescaled by `g / ρ(W)` with ρ the exact spectral radius ([`crate::eigen`]) and kept
+//! in row panels for the update's matrix–vector product ([`crate::kernel`]).
 
 use rand::RngExt as _;
 
 use crate::eigen;
 use crate::error::ReservoirError;
+use crate::kernel::Panels;
 
 /// A built module: weights rescaled, readout chosen.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,25 +28,25 @@ pub struct EsnModule {
     pub inputs: usize,
     /// Leak rate α.
     pub leak: f64,
-    /// Recurrent weights, stored TRANSPOSED (column j of W is `w_t[j*N..(j+1)*N]`), already
-    /// rescaled to spectral radius g.
-    pub w_t: Vec<f64>,
+    /// Recurrent weights in row panels ([`crate::kernel`]), already rescaled to spectral
+    /// radius g.
+    pub w: Panels<f64>,
     /// Input weights N × (1 + D), row-major; column 0 multiplies the constant 1.
     pub w_in: Vec<f64>,
     /// The readout unit.
     pub readout: usize,
     /// The spectral radius of W as drawn, before rescaling.
     pub raw_radius: f64,
-    /// In single precision ([`EsnModule::into_f32`]): `w_t` and `w_in` rounded to f32, and
-    /// `w_t` and `w_in` then empty; `None` for an f64 module.
+    /// In single precision ([`EsnModule::into_f32`]): `w` and `w_in` rounded to f32, and
+    /// `w` and `w_in` then empty; `None` for an f64 module.
     pub single: Option<SingleWeights>,
 }
 
 /// An f32 module's weights ([`EsnModule::into_f32`]), laid out as the f64 ones.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SingleWeights {
-    /// `w_t` rounded to f32 (transposed, rescaled).
-    pub w_t: Vec<f32>,
+    /// `w` rounded to f32 (rescaled, in panels).
+    pub w: Panels<f32>,
     /// `w_in` rounded to f32.
     pub w_in: Vec<f32>,
 }
@@ -102,7 +104,7 @@ impl EsnModule {
     }
 
     /// Solves for ρ(W) unless it is known, rescales `w` (row-major, N × N) by `g / ρ(W)` and
-    /// stores it transposed.
+    /// stores it in panels.
     fn assemble(
         w_in: Vec<f64>,
         w: &[f64],
@@ -113,25 +115,21 @@ impl EsnModule {
         leak: f64,
     ) -> Result<Self, ReservoirError> {
         let n = w_in.len() / (1 + inputs);
+        let mut panels = Panels::from_rows(n, w, |v| v);
         let raw_radius = match known_raw_radius {
             Some(r) => r,
-            None => eigen::spectral_radius(n, w)?,
+            None => eigen::spectral_radius_of(n, w, Some(&panels))?,
         };
         // A nilpotent draw (ρ = 0, only possible when sparse) cannot be rescaled: keep it.
         let scale = if raw_radius > 0.0 { spectral_radius / raw_radius } else { 1.0 };
-        let mut w_t = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..n {
-                w_t[j * n + i] = w[i * n + j] * scale;
-            }
-        }
-        Ok(Self { neurons: n, inputs, leak, w_t, w_in, readout, raw_radius, single: None })
+        panels.scale(scale);
+        let w = panels;
+        Ok(Self { neurons: n, inputs, leak, w, w_in, readout, raw_radius, single: None })
     }
 
     /// One step of eq. 2.1: `next = (1−α) x + α tanh(W_in [1; u] + W x)`.
     /// `pre` is scratch of length N.
     pub fn step(&self, x: &[f64], u: &[f64], pre: &mut [f64], next: &mut [f64]) {
-        let n = self.neurons;
         let stride = 1 + self.inputs;
         for (i, p) in pre.iter_mut().enumerate() {
             let row = &self.w_in[i * stride..(i + 1) * stride];
@@ -141,7 +139,7 @@ impl EsnModule {
             }
             *p = s;
         }
-        matvec_t_acc(n, &self.w_t, x, pre);
+        self.w.mul_acc(x, pre);
         let a = self.leak;
         let b = 1.0 - a;
         for ((nx, &xi), &p) in next.iter_mut().zip(x).zip(pre.iter()) {
@@ -153,10 +151,10 @@ impl EsnModule {
     /// the f64 ones freed. [`EsnModule::run_readout`] then runs eq. 2.1 in f32.
     pub fn into_f32(mut self) -> Self {
         if self.single.is_none() {
-            let w_t = self.w_t.iter().map(|&v| v as f32).collect();
+            let w = self.w.map(|v| v as f32);
             let w_in = self.w_in.iter().map(|&v| v as f32).collect();
-            self.single = Some(SingleWeights { w_t, w_in });
-            self.w_t = Vec::new();
+            self.single = Some(SingleWeights { w, w_in });
+            self.w = Panels::default();
             self.w_in = Vec::new();
         }
         self
@@ -195,7 +193,7 @@ impl EsnModule {
                 }
                 *p = acc;
             }
-            matvec_t_acc(n, &s.w_t, &x, &mut pre);
+            s.w.mul_acc(&x, &mut pre);
             for (xi, &p) in x.iter_mut().zip(pre.iter()) {
                 *xi = b * *xi + a * p.tanh();
             }
@@ -238,35 +236,6 @@ fn draw_recurrent(rng: &mut impl rand::Rng, neurons: usize, connectivity: f64) -
     w
 }
 
-/// `y += W x` with W given transposed (`w_t[j*n + i] = W[i][j]`): column axpys taken four
-/// columns at a time, `y_i ← y_i + W_ij x_j + W_i(j+1) x_(j+1) + …` in a fixed order (j
-/// ascending), so results depend on nothing but the data. Every column is streamed
-/// contiguously and y is read and written once per four columns.
-pub(crate) fn matvec_t_acc<T>(n: usize, w_t: &[T], x: &[T], y: &mut [T])
-where
-    T: Copy + std::ops::Add<Output = T> + std::ops::Mul<Output = T> + std::ops::AddAssign,
-{
-    let y = &mut y[..n];
-    let quads = n / 4;
-    for q in 0..quads {
-        let j = 4 * q;
-        let (x0, x1, x2, x3) = (x[j], x[j + 1], x[j + 2], x[j + 3]);
-        let c0 = &w_t[j * n..(j + 1) * n];
-        let c1 = &w_t[(j + 1) * n..(j + 2) * n];
-        let c2 = &w_t[(j + 2) * n..(j + 3) * n];
-        let c3 = &w_t[(j + 3) * n..(j + 4) * n];
-        for i in 0..n {
-            y[i] = y[i] + c0[i] * x0 + c1[i] * x1 + c2[i] * x2 + c3[i] * x3;
-        }
-    }
-    for j in 4 * quads..n {
-        let xj = x[j];
-        for (yi, &c) in y.iter_mut().zip(&w_t[j * n..(j + 1) * n]) {
-            *yi += c * xj;
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -276,17 +245,11 @@ mod tests {
     fn update_matches_hand_computed_three_neuron_example() {
         // W (row-major) = [[0.1, -0.2, 0.0], [0.3, 0.0, 0.4], [0.0, 0.5, -0.1]]
         let w = [0.1, -0.2, 0.0, 0.3, 0.0, 0.4, 0.0, 0.5, -0.1];
-        let mut w_t = vec![0.0; 9];
-        for i in 0..3 {
-            for j in 0..3 {
-                w_t[j * 3 + i] = w[i * 3 + j];
-            }
-        }
         let m = EsnModule {
             neurons: 3,
             inputs: 1,
             leak: 0.5,
-            w_t,
+            w: Panels::from_rows(3, &w, |v| v),
             // [bias, u] per neuron
             w_in: vec![0.2, 1.0, -0.1, 0.5, 0.0, -1.0],
             readout: 2,
@@ -317,13 +280,7 @@ mod tests {
         {
             let mut rng = purkinje_core::seed::rng(seed);
             let m = EsnModule::draw(&mut rng, n, 2, p, 1.2, 0.5).unwrap();
-            // W back from its transpose
-            let mut w = vec![0.0; n * n];
-            for i in 0..n {
-                for j in 0..n {
-                    w[i * n + j] = m.w_t[j * n + i];
-                }
-            }
+            let w = m.w.to_rows();
             let rho = eigen::spectral_radius(n, &w).unwrap();
             assert!((rho - 1.2).abs() <= 1e-9 * 1.2, "n={n} p={p}: rho={rho}");
             let rho_f = eigen::eigenvalues_faer(n, &w)
@@ -335,20 +292,6 @@ mod tests {
             if p < 1.0 {
                 let zeros = w.iter().filter(|v| **v == 0.0).count() as f64 / (n * n) as f64;
                 assert!((zeros - 0.9).abs() < 0.05, "zero share {zeros}");
-            }
-        }
-    }
-
-    #[test]
-    fn blocked_matvec_matches_naive() {
-        for n in [1, 7, 8, 9, 23] {
-            let w_t: Vec<f64> = (0..n * n).map(|k| ((k * 37 % 11) as f64) - 5.0).collect();
-            let x: Vec<f64> = (0..n).map(|k| k as f64 * 0.25 - 1.0).collect();
-            let mut y = vec![1.0; n];
-            matvec_t_acc(n, &w_t, &x, &mut y);
-            for i in 0..n {
-                let want: f64 = 1.0 + (0..n).map(|j| w_t[j * n + i] * x[j]).sum::<f64>();
-                assert!((y[i] - want).abs() < 1e-12);
             }
         }
     }

@@ -144,7 +144,7 @@ fn esn_ensembles_differing_in_input_share_recurrent_weights() {
     let a = EsnEnsemble::build(&two, 5).unwrap();
     let b = EsnEnsemble::build(&six, 5).unwrap();
     for (ma, mb) in a.modules.iter().zip(&b.modules) {
-        assert_eq!(ma.w_t, mb.w_t);
+        assert_eq!(ma.w, mb.w);
         assert_eq!(ma.readout, mb.readout);
         assert_eq!(ma.raw_radius.to_bits(), mb.raw_radius.to_bits());
         assert_eq!((ma.w_in.len(), mb.w_in.len()), (30 * 3, 30 * 7));

@@ -1,0 +1,306 @@
+//! The reservoirs' inner loop: `y ← y + W x` for a module's recurrent matrix W (eq. 2.1),
+//! over W stored in row panels, with kernels chosen at run time for the CPU at hand.
+//!
+//! # Layout
+//!
+//! W (N × N) is cut into panels of [`PANEL`] consecutive rows; panel k holds rows
+//! `kP .. kP+P` column after column, so `data[k·N·P + j·P + r] = W[kP + r][j]` (rows past N
+//! in the last panel are zero). One pass over a panel streams it contiguously while its P
+//! partial sums stay in vector registers; every y_i is read and written once per product.
+//!
+//! # The same bits on every CPU
+//!
+//! Each y_i is summed in one fixed order, column j ascending, one rounded multiply and one
+//! rounded add per term — `y_i ← (…((y_i + W_i0 x_0) + W_i1 x_1) + …) + W_i(N−1) x_(N−1)` —
+//! which is the order of the transposed column-axpy product used before (the four-column
+//! blocked one of issue 3). The vector kernels only compute several rows' chains side by
+//! side; they never reassociate and never fuse the multiply into the add (Rust does not
+//! contract `a * b + c`, and no `fma` feature is enabled), so the portable kernel, the AVX2
+//! one and the AVX-512 one give identical bits, whatever the CPU (tested).
+
+/// Rows per panel: two AVX-512 registers of f64 (one of f32), four AVX2 ones.
+pub const PANEL: usize = 16;
+
+/// An element type of the kernels: f64 or f32.
+pub trait Lane:
+    Copy
+    + Default
+    + PartialEq
+    + std::fmt::Debug
+    + std::ops::Add<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + Send
+    + Sync
+{
+}
+impl Lane for f64 {}
+impl Lane for f32 {}
+
+/// Which kernel runs the product (see the module docs: all give the same bits).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernel {
+    /// Plain Rust, compiled for the build's baseline target (SSE2 on x86-64).
+    Portable,
+    /// The same code compiled with AVX2 enabled (x86-64 CPUs that have it).
+    Avx2,
+    /// The same code compiled with AVX-512F enabled (x86-64 CPUs that have it).
+    Avx512,
+}
+
+impl Kernel {
+    /// The fastest kernel this CPU runs.
+    pub fn best() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Self::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Self::Avx2;
+            }
+        }
+        Self::Portable
+    }
+
+    /// Every kernel this CPU runs, portable first.
+    pub fn available() -> Vec<Self> {
+        let mut all = vec![Self::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                all.push(Self::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                all.push(Self::Avx512);
+            }
+        }
+        all
+    }
+}
+
+/// A square matrix in row panels (see the module docs).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Panels<T> {
+    n: usize,
+    data: Vec<T>,
+}
+
+impl<T: Lane> Panels<T> {
+    /// The panels of the row-major `n × n` matrix `w`, each entry mapped by `f` (e.g. the
+    /// rescaling by g / ρ, or the rounding to f32).
+    pub fn from_rows<S: Copy>(n: usize, w: &[S], f: impl Fn(S) -> T) -> Self {
+        assert_eq!(w.len(), n * n, "matrix data does not match its size");
+        if n == 0 {
+            return Self::default();
+        }
+        let panels = n.div_ceil(PANEL);
+        let mut data = vec![T::default(); panels * n * PANEL];
+        for (k, panel) in data.chunks_exact_mut(n * PANEL).enumerate() {
+            for r in 0..PANEL.min(n - k * PANEL) {
+                let row = &w[(k * PANEL + r) * n..(k * PANEL + r + 1) * n];
+                for (j, &v) in row.iter().enumerate() {
+                    panel[j * PANEL + r] = f(v);
+                }
+            }
+        }
+        Self { n, data }
+    }
+
+    /// The same matrix with every entry mapped by `f`.
+    pub fn map<U: Lane>(&self, f: impl Fn(T) -> U) -> Panels<U> {
+        Panels { n: self.n, data: self.data.iter().map(|&v| f(v)).collect() }
+    }
+
+    /// Every entry multiplied by `s` in place (the same bits as mapping `|v| v * s` in
+    /// [`Panels::from_rows`]).
+    pub fn scale(&mut self, s: T) {
+        for v in &mut self.data {
+            *v = *v * s;
+        }
+    }
+
+    /// N.
+    pub fn size(&self) -> usize {
+        self.n
+    }
+
+    /// True for the empty (0 × 0) matrix.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// The panels' storage, in the layout of the module docs (e.g. for a bandwidth probe
+    /// that reads the same bytes as a product).
+    pub fn as_slice(&self) -> &[T] {
+        &self.data
+    }
+
+    /// W[i][j].
+    pub fn get(&self, i: usize, j: usize) -> T {
+        assert!(i < self.n && j < self.n, "({i}, {j}) outside a {0} x {0} matrix", self.n);
+        self.data[(i / PANEL) * self.n * PANEL + j * PANEL + i % PANEL]
+    }
+
+    /// The matrix back in row-major order.
+    pub fn to_rows(&self) -> Vec<T> {
+        let n = self.n;
+        (0..n * n).map(|k| self.get(k / n, k % n)).collect()
+    }
+
+    /// `y ← y + W x` on the fastest kernel (x and y: N values; see the module docs for the
+    /// order of the sums).
+    pub fn mul_acc(&self, x: &[T], y: &mut [T]) {
+        self.mul_acc_with(Kernel::best(), x, y);
+    }
+
+    /// [`Panels::mul_acc`] on a given kernel; one this CPU does not run falls back to the
+    /// portable one.
+    pub fn mul_acc_with(&self, kernel: Kernel, x: &[T], y: &mut [T]) {
+        let n = self.n;
+        let (x, y) = (&x[..n], &mut y[..n]);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if kernel == Kernel::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has AVX-512F (checked just above), the only requirement of
+                // a `target_feature(enable = "avx512f")` function.
+                #[allow(unsafe_code)]
+                unsafe {
+                    mul_acc_avx512(n, &self.data, x, y)
+                };
+                return;
+            }
+            if kernel == Kernel::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above), the only requirement of a
+                // `target_feature(enable = "avx2")` function.
+                #[allow(unsafe_code)]
+                unsafe {
+                    mul_acc_avx2(n, &self.data, x, y)
+                };
+                return;
+            }
+        }
+        let _ = kernel;
+        mul_acc_portable(n, &self.data, x, y);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn mul_acc_avx512<T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
+    mul_acc_portable(n, data, x, y);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn mul_acc_avx2<T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
+    mul_acc_portable(n, data, x, y);
+}
+
+/// The kernel itself; inlined into each `target_feature` wrapper, which LLVM then vectorises
+/// for that feature set.
+#[inline(always)]
+fn mul_acc_portable<T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
+    if n == 0 {
+        return;
+    }
+    let full = n / PANEL;
+    for (yb, panel) in y[..full * PANEL].chunks_exact_mut(PANEL).zip(data.chunks_exact(n * PANEL)) {
+        let mut acc = [T::default(); PANEL];
+        acc.copy_from_slice(yb);
+        panel_acc(panel, x, &mut acc);
+        yb.copy_from_slice(&acc);
+    }
+    let rest = n - full * PANEL;
+    if rest > 0 {
+        let mut acc = [T::default(); PANEL];
+        acc[..rest].copy_from_slice(&y[full * PANEL..]);
+        panel_acc(&data[full * n * PANEL..], x, &mut acc);
+        y[full * PANEL..].copy_from_slice(&acc[..rest]);
+    }
+}
+
+#[inline(always)]
+fn panel_acc<T: Lane>(panel: &[T], x: &[T], acc: &mut [T; PANEL]) {
+    for (col, &xj) in panel.chunks_exact(PANEL).zip(x) {
+        for (a, &w) in acc.iter_mut().zip(col) {
+            *a = *a + w * xj;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The column-axpy product with W transposed, four columns at a time, as issue 3 wrote it:
+    /// the order of sums the panels must reproduce bit for bit.
+    fn reference(n: usize, w: &[f64], x: &[f64], y: &mut [f64]) {
+        let mut w_t = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                w_t[j * n + i] = w[i * n + j];
+            }
+        }
+        let quads = n / 4;
+        for q in 0..quads {
+            let j = 4 * q;
+            let (c0, c1) = (&w_t[j * n..(j + 1) * n], &w_t[(j + 1) * n..(j + 2) * n]);
+            let (c2, c3) = (&w_t[(j + 2) * n..(j + 3) * n], &w_t[(j + 3) * n..(j + 4) * n]);
+            for i in 0..n {
+                y[i] = y[i] + c0[i] * x[j] + c1[i] * x[j + 1] + c2[i] * x[j + 2] + c3[i] * x[j + 3];
+            }
+        }
+        for j in 4 * quads..n {
+            for i in 0..n {
+                y[i] += w_t[j * n + i] * x[j];
+            }
+        }
+    }
+
+    fn draw(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        use rand::RngExt as _;
+        let mut rng = purkinje_core::seed::rng(seed);
+        let mut v = |k: usize| (0..k).map(|_| rng.random::<f64>() - 0.5).collect::<Vec<_>>();
+        (v(n * n), v(n), v(n))
+    }
+
+    #[test]
+    fn every_kernel_gives_the_bits_of_the_column_axpy_product() {
+        for (n, seed) in [(1, 1), (3, 2), (15, 3), (16, 4), (17, 5), (100, 6), (257, 7)] {
+            let (w, x, y0) = draw(n, seed);
+            let mut want = y0.clone();
+            reference(n, &w, &x, &mut want);
+            let p = Panels::from_rows(n, &w, |v| v);
+            for kernel in Kernel::available() {
+                let mut y = y0.clone();
+                p.mul_acc_with(kernel, &x, &mut y);
+                let same = y.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "n = {n}, {kernel:?}");
+            }
+            // f32: every kernel agrees with the portable one
+            let p32 = p.map(|v| v as f32);
+            let x32: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+            let mut base: Vec<f32> = y0.iter().map(|&v| v as f32).collect();
+            let start = base.clone();
+            p32.mul_acc_with(Kernel::Portable, &x32, &mut base);
+            for kernel in Kernel::available() {
+                let mut y = start.clone();
+                p32.mul_acc_with(kernel, &x32, &mut y);
+                assert_eq!(y, base, "f32, n = {n}, {kernel:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn layout_round_trips() {
+        let (w, _, _) = draw(19, 9);
+        let p = Panels::from_rows(19, &w, |v| v * 2.0);
+        assert_eq!(p.size(), 19);
+        assert_eq!(p.get(17, 3), w[17 * 19 + 3] * 2.0);
+        assert_eq!(p.to_rows(), w.iter().map(|v| v * 2.0).collect::<Vec<_>>());
+        let empty = Panels::<f64>::from_rows(0, &[], |v: f64| v);
+        assert!(empty.is_empty());
+        let mut y: Vec<f64> = Vec::new();
+        empty.mul_acc(&[], &mut y);
+    }
+}
