@@ -32,12 +32,16 @@ step "format"
 cargo fmt --all -- --check
 step "clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+# the optional faer solver (purkinje-reservoir's `faer` feature, off by default)
+cargo clippy -p purkinje-reservoir --all-targets --features faer --locked -- -D warnings
 step "unused dependencies (each crate's Cargo.toml lists what it uses)"
 # exits non-zero on any finding; a true false positive goes in that crate's
 # [package.metadata.cargo-machete] ignored = [...], with a comment saying why
 cargo machete
 step "tests (the README's test command)"
 cargo nextest run --workspace --locked --no-fail-fast
+step "tests of the reservoirs with the optional faer solver (checked against the own one)"
+cargo nextest run -p purkinje-reservoir --features faer --locked --no-fail-fast
 step "doc tests"
 cargo test --workspace --doc --locked
 

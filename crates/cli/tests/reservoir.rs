@@ -122,3 +122,33 @@ fn dtype_f32_runs_the_esn_and_bad_values_name_the_allowed_ones() {
         assert!(err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// `PURKINJE_KERNEL=portable` (the portable matrix–vector kernel) writes the same features,
+/// byte for byte, as the vector kernel this CPU picks: for an ESN ensemble in f64 and f32 and
+/// for reBASICS.
+#[test]
+fn portable_kernel_writes_the_same_features_as_the_vector_kernels() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [&[&str]; 3] = [
+        &["--kind", "esn", "--modules", "3", "--neurons", "70"],
+        &["--kind", "esn", "--modules", "3", "--neurons", "70", "--dtype", "f32"],
+        &["--kind", "rebasics", "--modules", "3"],
+    ];
+    for (c, args) in cases.iter().enumerate() {
+        let mut written = Vec::new();
+        for kernel in ["portable", "best"] {
+            let out_dir = dir.path().join(format!("{c}-{kernel}"));
+            let out = purkinje()
+                .args(["-q", "reservoir", "inspect", "--seed", "5"])
+                .args(*args)
+                .arg("--out")
+                .arg(&out_dir)
+                .env("PURKINJE_KERNEL", kernel)
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            written.push(std::fs::read(out_dir.join("features.npy")).unwrap());
+        }
+        assert_eq!(written[0], written[1], "case {args:?}: the kernels disagree");
+    }
+}

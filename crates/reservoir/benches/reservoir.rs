@@ -10,7 +10,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use purkinje_core::seed::rng;
 use purkinje_reservoir::RebasicsConfig;
-use purkinje_reservoir::eigen::{eigenvalues_faer, eigenvalues_hqr};
+use purkinje_reservoir::eigen::eigenvalues_hqr;
 use purkinje_reservoir::krylov::arnoldi_radius;
 use purkinje_reservoir::module::EsnModule;
 use purkinje_reservoir::rebasics::{candidate_seed, thesis_candidate};
@@ -25,10 +25,16 @@ fn eigen(c: &mut Criterion) {
     let mut g = c.benchmark_group("eigen");
     let a100 = random(100, 1);
     g.bench_function("hqr_100", |b| b.iter(|| eigenvalues_hqr(100, black_box(&a100))));
-    g.bench_function("faer_100", |b| b.iter(|| eigenvalues_faer(100, black_box(&a100))));
+    #[cfg(feature = "faer")]
+    g.bench_function("faer_100", |b| {
+        b.iter(|| purkinje_reservoir::eigen::eigenvalues_faer(100, black_box(&a100)))
+    });
     g.sample_size(10);
     let a1000 = random(1000, 2);
-    g.bench_function("faer_1000", |b| b.iter(|| eigenvalues_faer(1000, black_box(&a1000))));
+    #[cfg(feature = "faer")]
+    g.bench_function("faer_1000", |b| {
+        b.iter(|| purkinje_reservoir::eigen::eigenvalues_faer(1000, black_box(&a1000)))
+    });
     g.bench_function("hqr_1000", |b| b.iter(|| eigenvalues_hqr(1000, black_box(&a1000))));
     g.finish();
 }

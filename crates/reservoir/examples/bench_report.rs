@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use purkinje_analysis::correlation::degree_of_correlation;
 use purkinje_core::seed::rng;
-use purkinje_reservoir::eigen::{eigenvalues_faer, eigenvalues_hqr};
+use purkinje_reservoir::eigen::{eigenvalues_dense, eigenvalues_hqr};
 use purkinje_reservoir::module::EsnModule;
 use purkinje_reservoir::rebasics::{candidate_seed, thesis_candidate};
 use purkinje_reservoir::{Dtype, EsnEnsemble, EsnEnsembleConfig, Rebasics, RebasicsConfig};
@@ -68,7 +68,7 @@ fn main() {
 
     let (b1000, b1000_cpu) =
         per_cpu(3, |i| EsnModule::draw(&mut rng(i as u64), 1000, 2, 1.0, 0.9, 0.5));
-    let faer1000 = per(2, |i| eigenvalues_faer(1000, &random(1000, i as u64)));
+    let faer1000 = per(2, |i| eigenvalues_dense(1000, &random(1000, i as u64)));
     let m = EsnModule::draw(&mut rng(7), 1000, 2, 1.0, 0.9, 0.5).expect("module");
     let drive = |t: usize| if t < 8 { vec![0.0, 0.0] } else { vec![(t as f64 / 30.0).sin(), 0.5] };
     let (r1000, r1000_cpu) = per_cpu(3, |_| m.run_readout(608, drive));

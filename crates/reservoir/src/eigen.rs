@@ -1,5 +1,6 @@
 //! Eigenvalues of a real square matrix, and the spectral radius `ρ(W) = max |λ_i|` — the one
-//! place faer is used (its API changes between minor releases, so it stays behind this seam).
+//! place faer is used (its API changes between minor releases, so it stays behind this seam;
+//! and it is optional, the `faer` feature, off by default: it is most of a fresh build's time).
 //!
 //! Two exact solvers, both backward stable (every eigenvalue is computed, none estimated, so
 //! a complex-conjugate dominant pair is found as surely as a real one):
@@ -7,10 +8,11 @@
 //! - [`eigenvalues_hqr`]: Householder reduction to upper Hessenberg form (no Q accumulated),
 //!   then the Francis implicit double-shift QR iteration restricted to the active block
 //!   (eigenvalues only, no Schur vectors). Allocation-light and fast for small N.
-//! - [`eigenvalues_faer`]: faer's dense real eigen-solver (blocked, eigenvalues only), run
-//!   sequentially; faster for large N.
+//! - `eigenvalues_faer` (feature `faer`): faer's dense real eigen-solver (blocked,
+//!   eigenvalues only), run sequentially; faster for large N.
 //!
-//! [`spectral_radius`] picks one by size — and from [`KRYLOV_FROM`] on first tries Arnoldi
+//! [`eigenvalues_dense`] is faer's from [`FAER_FROM`] on when the feature is on, else the own
+//! solver. [`spectral_radius`] picks one by size — and from [`KRYLOV_FROM`] on first tries Arnoldi
 //! ([`crate::krylov`]: ρ alone, to about 1e-14 relative, from ~300 matrix–vector products),
 //! falling back to the dense solve; tests check the solvers against each other and against
 //! matrices with known spectra.
@@ -19,8 +21,6 @@
 //! chains, each in the order a row alone is summed), and the QR sweep's column update runs
 //! over row slices: the same operations in the same order as before issue 12, so the same
 //! bits; the reduction takes about 23 % less time.
-
-use faer::{Mat, Par};
 
 use crate::kernel::Panels;
 
@@ -32,7 +32,8 @@ pub struct EigenError {
     pub n: usize,
 }
 
-/// Below this size [`spectral_radius`] uses [`eigenvalues_hqr`], from it [`eigenvalues_faer`].
+/// With the `faer` feature, below this size [`eigenvalues_dense`] is [`eigenvalues_hqr`], from
+/// it faer's solver; without it, always [`eigenvalues_hqr`].
 pub const FAER_FROM: usize = 256;
 
 /// From this size [`spectral_radius`] first tries Arnoldi ([`crate::krylov`]), falling back to
@@ -64,12 +65,24 @@ pub(crate) fn spectral_radius_of(
             return Ok(k.radius);
         }
     }
-    let ev = if n < FAER_FROM { eigenvalues_hqr(n, a)? } else { eigenvalues_faer(n, a)? };
+    let ev = eigenvalues_dense(n, a)?;
     Ok(ev.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max))
 }
 
+/// All eigenvalues `(re, im)` of the row-major `n × n` matrix `a` by the dense solver for its
+/// size: faer's from [`FAER_FROM`] on with the `faer` feature, else [`eigenvalues_hqr`].
+pub fn eigenvalues_dense(n: usize, a: &[f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    #[cfg(feature = "faer")]
+    if n >= FAER_FROM {
+        return eigenvalues_faer(n, a);
+    }
+    eigenvalues_hqr(n, a)
+}
+
 /// All eigenvalues `(re, im)` of the row-major `n × n` matrix `a`, by faer (sequential).
+#[cfg(feature = "faer")]
 pub fn eigenvalues_faer(n: usize, a: &[f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    use faer::{Mat, Par};
     assert_eq!(a.len(), n * n, "matrix data does not match its size");
     if n == 0 {
         return Ok(Vec::new());
@@ -421,6 +434,7 @@ mod tests {
         (0..n * n).map(|_| rng.random::<f64>() - 0.5).collect()
     }
 
+    #[cfg(feature = "faer")]
     fn sorted_moduli(ev: &[(f64, f64)]) -> Vec<f64> {
         let mut m: Vec<f64> = ev.iter().map(|(r, i)| r.hypot(*i)).collect();
         m.sort_by(f64::total_cmp);
@@ -483,7 +497,11 @@ mod tests {
         for (c, blocks) in cases.iter().enumerate() {
             let (n, a) = known_spectrum(blocks, c as u64);
             let want = blocks.iter().map(|(a, b)| a.hypot(*b)).fold(0.0, f64::max);
-            for solver in [eigenvalues_hqr, eigenvalues_faer] {
+            #[cfg(feature = "faer")]
+            let solvers = [eigenvalues_hqr, eigenvalues_faer];
+            #[cfg(not(feature = "faer"))]
+            let solvers = [eigenvalues_hqr];
+            for solver in solvers {
                 let ev = solver(n, &a).unwrap();
                 assert_eq!(ev.len(), n);
                 let rho = ev.iter().map(|(r, i)| r.hypot(*i)).fold(0.0, f64::max);
@@ -497,6 +515,29 @@ mod tests {
         }
     }
 
+    /// Without a second solver: Σ λ = tr A and Σ λ² = tr A² (real parts; the imaginary parts
+    /// cancel over conjugate pairs) on random matrices.
+    #[test]
+    fn hqr_keeps_the_traces_of_random_matrices() {
+        for (n, seed) in [(2, 1), (3, 2), (10, 3), (57, 4), (100, 5), (150, 6)] {
+            let a = random(n, seed);
+            let ev = eigenvalues_hqr(n, &a).unwrap();
+            assert_eq!(ev.len(), n);
+            let tr: f64 = (0..n).map(|i| a[i * n + i]).sum();
+            let tr2: f64 = (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| a[i * n + j] * a[j * n + i])
+                .sum();
+            let s1: f64 = ev.iter().map(|e| e.0).sum();
+            let s2: f64 = ev.iter().map(|&(r, i)| r * r - i * i).sum();
+            let imag: f64 = ev.iter().map(|e| e.1).sum();
+            assert!((s1 - tr).abs() < 1e-10 * n as f64, "n={n}: Σλ {s1} vs tr {tr}");
+            assert!((s2 - tr2).abs() < 1e-9 * n as f64, "n={n}: Σλ² {s2} vs tr A² {tr2}");
+            assert!(imag.abs() < 1e-10 * n as f64, "n={n}: unpaired imaginary parts {imag}");
+        }
+    }
+
+    #[cfg(feature = "faer")]
     #[test]
     fn hqr_matches_faer_on_random_matrices() {
         for (n, seed) in [(1, 0), (2, 1), (3, 2), (10, 3), (57, 4), (100, 5), (150, 6)] {

@@ -48,8 +48,19 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    /// The fastest kernel this CPU runs.
+    /// The kernel products run on: the fastest this CPU runs, or [`Kernel::Portable`] when the
+    /// environment variable `PURKINJE_KERNEL` is `portable` (to check on a given CPU that the
+    /// vector kernels give the portable bits; read once per process).
     pub fn best() -> Self {
+        static CHOSEN: std::sync::OnceLock<Kernel> = std::sync::OnceLock::new();
+        *CHOSEN.get_or_init(|| {
+            let portable = std::env::var("PURKINJE_KERNEL").is_ok_and(|v| v == "portable");
+            if portable { Self::Portable } else { Self::fastest() }
+        })
+    }
+
+    /// The fastest kernel this CPU runs.
+    pub fn fastest() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {

@@ -248,7 +248,7 @@ mod tests {
     fn arnoldi_radius_agrees_with_the_dense_solve_to_1e12() {
         for (n, seed, p) in [(300, 1, 1.0), (300, 2, 1.0), (400, 3, 0.1), (500, 4, 1.0)] {
             let a = random(n, seed, p);
-            let dense = eigen::eigenvalues_faer(n, &a)
+            let dense = eigen::eigenvalues_hqr(n, &a)
                 .unwrap()
                 .iter()
                 .map(|(r, i)| r.hypot(*i))

@@ -283,12 +283,12 @@ mod tests {
             let w = m.w.to_rows();
             let rho = eigen::spectral_radius(n, &w).unwrap();
             assert!((rho - 1.2).abs() <= 1e-9 * 1.2, "n={n} p={p}: rho={rho}");
-            let rho_f = eigen::eigenvalues_faer(n, &w)
+            let rho_f = eigen::eigenvalues_dense(n, &w)
                 .unwrap()
                 .iter()
                 .map(|(r, i)| r.hypot(*i))
                 .fold(0.0, f64::max);
-            assert!((rho_f - 1.2).abs() <= 1e-9 * 1.2, "faer: n={n} p={p}: rho={rho_f}");
+            assert!((rho_f - 1.2).abs() <= 1e-9 * 1.2, "dense: n={n} p={p}: rho={rho_f}");
             if p < 1.0 {
                 let zeros = w.iter().filter(|v| **v == 0.0).count() as f64 / (n * n) as f64;
                 assert!((zeros - 0.9).abs() < 0.05, "zero share {zeros}");
