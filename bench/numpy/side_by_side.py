@@ -6,6 +6,7 @@ round's per-candidate / per-module times and the median ratio numpy / purkinje.
 
 Usage (from the repository root, after `cargo build --release -p purkinje-reservoir --examples`):
     /tmp/npvenv/bin/python bench/numpy/side_by_side.py [ROUNDS] [CANDIDATES]
+    BENCH_REPORT=path/to/bench_report /tmp/npvenv/bin/python bench/numpy/side_by_side.py ...
 """
 
 import json
@@ -20,7 +21,9 @@ env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_TH
            RAYON_NUM_THREADS="1")
 here = os.path.dirname(os.path.abspath(__file__))
 ref = os.path.join(here, "reservoir_ref.py")
-rust = os.path.join(here, "..", "..", "target", "release", "examples", "bench_report")
+# BENCH_REPORT: another build's bench_report (e.g. an earlier revision's, for a baseline)
+rust = os.environ.get("BENCH_REPORT") or os.path.join(here, "..", "..", "target", "release",
+                                                      "examples", "bench_report")
 rows = []
 for r in range(rounds):
     np_out = json.loads(subprocess.run([sys.executable, ref, str(cands), "2"], env=env,
