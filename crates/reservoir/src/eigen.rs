@@ -22,7 +22,7 @@
 //! over row slices: the same operations in the same order as before issue 12, so the same
 //! bits; the reduction takes about 23 % less time.
 
-use crate::kernel::Panels;
+use crate::kernel::{Kernel, Panels};
 
 /// The QR iteration did not converge (never seen on finite input).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -116,10 +116,37 @@ pub fn eigenvalues_faer(n: usize, a: &[f64]) -> Result<Vec<(f64, f64)>, EigenErr
 /// All eigenvalues `(re, im)` of the row-major `n × n` matrix `a`: Householder–Hessenberg
 /// reduction, then Francis double-shift QR on the active block (EISPACK's `hqr` scheme).
 pub fn eigenvalues_hqr(n: usize, a: &[f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    eigenvalues_hqr_with(Kernel::best(), n, a)
+}
+
+/// [`eigenvalues_hqr`] compiled for a given kernel's instruction set (the same operations in
+/// the same order, so the same bits; one this CPU does not run falls back to the portable one).
+pub fn eigenvalues_hqr_with(
+    kernel: Kernel,
+    n: usize,
+    a: &[f64],
+) -> Result<Vec<(f64, f64)>, EigenError> {
     assert_eq!(a.len(), n * n, "matrix data does not match its size");
     let mut h = a.to_vec();
-    hessenberg(n, &mut h);
-    hqr(n, &mut h)
+    crate::kernel::dispatch!(kernel, hqr_avx512, hqr_avx2, hqr_portable, (n, &mut h))
+}
+
+#[inline(always)]
+fn hqr_portable(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    hessenberg(n, h);
+    hqr(n, h)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn hqr_avx512(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    hqr_portable(n, h)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn hqr_avx2(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    hqr_portable(n, h)
 }
 
 /// All eigenvalues `(re, im)` of the row-major upper Hessenberg `h` (taken; entries below the
@@ -134,6 +161,7 @@ pub(crate) fn hessenberg_eigenvalues(
 
 /// Reduces row-major `a` to upper Hessenberg form in place by Householder reflections
 /// (similarity transforms; entries below the subdiagonal are left as garbage-free zeros).
+#[inline(always)]
 fn hessenberg(n: usize, a: &mut [f64]) {
     if n < 3 {
         return;
@@ -234,6 +262,7 @@ fn sign(a: f64, b: f64) -> f64 {
 /// Eigenvalues of the row-major upper Hessenberg `h` (destroyed) by the Francis double-shift
 /// QR iteration, updating only the active block (eigenvalues only).
 #[allow(clippy::many_single_char_names, unused_assignments)]
+#[inline(always)]
 fn hqr(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
     let mut wr = vec![0.0; n];
     let mut wi = vec![0.0; n];

@@ -29,8 +29,9 @@ pub const ESN_INPUT_LABEL: &str = "esn.module.input";
 
 /// The ESN caches' format (radii and features), bumped apart from reBASICS's
 /// [`crate::rebasics::CACHE_FORMAT_VERSION`]: 3 since Arnoldi's products run on row panels
-/// (issue 12), which changes the last bits of ρ for N ≥ 500 not a multiple of 8.
-pub const ESN_CACHE_FORMAT_VERSION: u32 = 3;
+/// (issue 12), which changes the last bits of ρ for N ≥ 500 not a multiple of 8; 4 since tanh
+/// is [`crate::activation::tanh`] (the features' last bits change).
+pub const ESN_CACHE_FORMAT_VERSION: u32 = 4;
 
 /// What the radii cache stores: ρ(W) of modules 0, 1, … before rescaling, as `f64::to_bits`.
 /// ρ(W) depends only on the recurrent draw, so the entry is keyed by N, p and the seed alone.

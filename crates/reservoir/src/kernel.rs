@@ -18,6 +18,38 @@
 //! contract `a * b + c`, and no `fma` feature is enabled), so the portable kernel, the AVX2
 //! one and the AVX-512 one give identical bits, whatever the CPU (tested).
 
+/// Calls `$avx512(args)` when `$kernel` is [`Kernel::Avx512`] and the CPU has AVX-512F,
+/// `$avx2(args)` when it is [`Kernel::Avx2`] and the CPU has AVX2, else `$portable(args)`;
+/// the first two are the portable function's body compiled under `#[target_feature]`.
+/// Expands to a function's tail (it `return`s the vector kernels' results).
+macro_rules! dispatch {
+    ($kernel:expr, $avx512:ident, $avx2:ident, $portable:ident, ($($arg:expr),*)) => {{
+        let kernel: $crate::kernel::Kernel = $kernel;
+        #[cfg(target_arch = "x86_64")]
+        {
+            if kernel == $crate::kernel::Kernel::Avx512
+                && std::arch::is_x86_feature_detected!("avx512f")
+            {
+                // SAFETY: the CPU has AVX-512F (checked just above), the only requirement of
+                // a `target_feature(enable = "avx512f")` function.
+                #[allow(unsafe_code)]
+                return unsafe { $avx512($($arg),*) };
+            }
+            if kernel == $crate::kernel::Kernel::Avx2
+                && std::arch::is_x86_feature_detected!("avx2")
+            {
+                // SAFETY: the CPU has AVX2 (checked just above), the only requirement of a
+                // `target_feature(enable = "avx2")` function.
+                #[allow(unsafe_code)]
+                return unsafe { $avx2($($arg),*) };
+            }
+        }
+        let _ = kernel;
+        $portable($($arg),*)
+    }};
+}
+pub(crate) use dispatch;
+
 /// Rows per panel: two AVX-512 registers of f64 (one of f32), four AVX2 ones.
 pub const PANEL: usize = 16;
 
@@ -169,29 +201,7 @@ impl<T: Lane> Panels<T> {
     pub fn mul_acc_with(&self, kernel: Kernel, x: &[T], y: &mut [T]) {
         let n = self.n;
         let (x, y) = (&x[..n], &mut y[..n]);
-        #[cfg(target_arch = "x86_64")]
-        {
-            if kernel == Kernel::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F (checked just above), the only requirement of
-                // a `target_feature(enable = "avx512f")` function.
-                #[allow(unsafe_code)]
-                unsafe {
-                    mul_acc_avx512(n, &self.data, x, y)
-                };
-                return;
-            }
-            if kernel == Kernel::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above), the only requirement of a
-                // `target_feature(enable = "avx2")` function.
-                #[allow(unsafe_code)]
-                unsafe {
-                    mul_acc_avx2(n, &self.data, x, y)
-                };
-                return;
-            }
-        }
-        let _ = kernel;
-        mul_acc_portable(n, &self.data, x, y);
+        dispatch!(kernel, mul_acc_avx512, mul_acc_avx2, mul_acc_portable, (n, &self.data, x, y))
     }
 }
 
@@ -277,7 +287,9 @@ mod tests {
 
     #[test]
     fn every_kernel_gives_the_bits_of_the_column_axpy_product() {
-        for (n, seed) in [(1, 1), (3, 2), (15, 3), (16, 4), (17, 5), (100, 6), (257, 7)] {
+        for (n, seed) in
+            [(1, 1), (3, 2), (15, 3), (16, 4), (17, 5), (100, 6), (129, 8), (257, 7), (1000, 9)]
+        {
             let (w, x, y0) = draw(n, seed);
             let mut want = y0.clone();
             reference(n, &w, &x, &mut want);

@@ -27,6 +27,7 @@
 //! ([`EsnEnsemble::build_cached`]) and ESN features for a fixed input
 //! ([`EsnEnsemble::features_cached`]).
 
+pub mod activation;
 pub mod config;
 pub mod eigen;
 pub mod error;

@@ -11,10 +11,12 @@
 //! draws `W`, its mask and the readout unit from one stream and `W_in` from another, so
 //! modules that differ only in their input dimension share `W`, ρ(W) and the readout unit.
 //! `W` is rescaled by `g / ρ(W)` with ρ the exact spectral radius ([`crate::eigen`]) and kept
-//! in row panels for the update's matrix–vector product ([`crate::kernel`]).
+//! in row panels for the update's matrix–vector product ([`crate::kernel`]); tanh is
+//! [`crate::activation::tanh`] (the same bits on every machine, within 1.35 ulp).
 
 use rand::RngExt as _;
 
+use crate::activation::leaky_tanh;
 use crate::eigen;
 use crate::error::ReservoirError;
 use crate::kernel::Panels;
@@ -141,10 +143,7 @@ impl EsnModule {
         }
         self.w.mul_acc(x, pre);
         let a = self.leak;
-        let b = 1.0 - a;
-        for ((nx, &xi), &p) in next.iter_mut().zip(x).zip(pre.iter()) {
-            *nx = b * xi + a * p.tanh();
-        }
+        leaky_tanh(a, 1.0 - a, x, pre, next);
     }
 
     /// The same module in single precision: the (already rescaled) weights rounded to f32,
@@ -181,6 +180,7 @@ impl EsnModule {
         let a = self.leak as f32;
         let b = 1.0 - a;
         let mut x = vec![0.0f32; n];
+        let mut next = vec![0.0f32; n];
         let mut pre = vec![0.0f32; n];
         let mut out = Vec::with_capacity(steps);
         for t in 0..steps {
@@ -194,9 +194,8 @@ impl EsnModule {
                 *p = acc;
             }
             s.w.mul_acc(&x, &mut pre);
-            for (xi, &p) in x.iter_mut().zip(pre.iter()) {
-                *xi = b * *xi + a * p.tanh();
-            }
+            leaky_tanh(a, b, &x, &pre, &mut next);
+            std::mem::swap(&mut x, &mut next);
             out.push(f64::from(x[self.readout]));
         }
         out

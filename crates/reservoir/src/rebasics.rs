@@ -59,8 +59,9 @@ use crate::config::{KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig};
 use crate::error::ReservoirError;
 use crate::module::EsnModule;
 
-/// Bumped whenever the cached bytes or the semantics behind them change.
-pub const CACHE_FORMAT_VERSION: u32 = 2;
+/// Bumped whenever the cached bytes or the semantics behind them change (3: tanh is
+/// [`crate::activation::tanh`], issue 12, so the pulse responses' last bits change).
+pub const CACHE_FORMAT_VERSION: u32 = 3;
 
 /// Which reBASICS flavour to build.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -339,9 +340,8 @@ pub fn kawai_candidate(
         let target = sample_step(k);
         while step < target {
             let u = if step < cfg.pulse_steps { cfg.pulse_amplitude } else { 0.0 };
-            for (a, &xi) in act.iter_mut().zip(&x) {
-                *a = xi.tanh();
-            }
+            act.copy_from_slice(&x);
+            crate::activation::tanh_in_place(&mut act);
             for i in 0..n {
                 let mut s = w_in[i] * u;
                 for p in row_ptr[i]..row_ptr[i + 1] {
@@ -352,7 +352,7 @@ pub fn kawai_candidate(
             step += 1;
         }
         if k >= cfg.discard_samples {
-            output.push(x[readout].tanh());
+            output.push(crate::activation::tanh(x[readout]));
         }
     }
     let (lo, hi) =
