@@ -2,7 +2,8 @@
 
 Alternates ROUNDS times: the numpy reference (one BLAS thread), then purkinje's
 `bench_report` example (one rayon thread), so both see the same machine load; prints each
-round's per-candidate / per-module times and the median ratio numpy / purkinje.
+round's per-candidate / per-module times and the median over rounds of each round's
+ratio numpy / purkinje.
 
 Usage (from the repository root, after `cargo build --release -p purkinje-reservoir --examples`):
     /tmp/npvenv/bin/python bench/numpy/side_by_side.py [ROUNDS] [CANDIDATES]
@@ -54,18 +55,22 @@ for r in range(rounds):
     print(json.dumps(row), flush=True)
 
 
-def med(key):
-    return statistics.median(r[key] for r in rows)
+def ratio(num, den):
+    """Median over rounds of each round's ratio: numpy and purkinje ran back to back in a
+    round, so a machine whose speed drifts between rounds (a shared host) cancels out."""
+    return statistics.median(r[num] / r[den] for r in rows)
 
 
 print(json.dumps({
     "numpy": np_out["numpy"],
-    "median_ratio_candidate": med("numpy_candidate_ms") / med("purkinje_candidate_ms"),
-    "median_ratio_candidate_cpu": med("numpy_candidate_cpu_ms") / med("purkinje_candidate_cpu_ms"),
-    "median_ratio_esn_build_cpu": med("numpy_esn_build_cpu_s") / med("purkinje_esn_build_cpu_s"),
-    "median_f32_speedup_esn_run_cpu": med("purkinje_esn_run_f64_cpu_s") / med("purkinje_esn_run_f32_cpu_s"),
-    "median_ratio_eig100": med("numpy_eig100_ms") / med("purkinje_eig100_ms"),
-    "median_ratio_esn_build": med("numpy_esn_build_s") / med("purkinje_esn_build_s"),
-    "median_ratio_esn_run_f64": med("numpy_esn_run_s") / med("purkinje_esn_run_f64_s"),
-    "median_f32_speedup_esn_run": med("purkinje_esn_run_f64_s") / med("purkinje_esn_run_f32_s"),
+    "rounds": rounds,
+    "median_ratio_candidate": ratio("numpy_candidate_ms", "purkinje_candidate_ms"),
+    "median_ratio_candidate_cpu": ratio("numpy_candidate_cpu_ms", "purkinje_candidate_cpu_ms"),
+    "median_ratio_esn_build_cpu": ratio("numpy_esn_build_cpu_s", "purkinje_esn_build_cpu_s"),
+    "median_f32_speedup_esn_run_cpu": ratio("purkinje_esn_run_f64_cpu_s",
+                                            "purkinje_esn_run_f32_cpu_s"),
+    "median_ratio_eig100": ratio("numpy_eig100_ms", "purkinje_eig100_ms"),
+    "median_ratio_esn_build": ratio("numpy_esn_build_s", "purkinje_esn_build_s"),
+    "median_ratio_esn_run_f64": ratio("numpy_esn_run_s", "purkinje_esn_run_f64_s"),
+    "median_f32_speedup_esn_run": ratio("purkinje_esn_run_f64_s", "purkinje_esn_run_f32_s"),
 }, indent=1))
