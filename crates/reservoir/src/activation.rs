@@ -128,7 +128,7 @@ pub fn tanh_f32(x: f32) -> f32 {
 }
 
 /// An element type of [`leaky_tanh`]: f64 or f32.
-pub trait Activation: crate::kernel::Lane + std::ops::Sub<Output = Self> {
+pub trait Activation: crate::kernel::Lane {
     /// This precision's [`tanh`].
     fn tanh_of(self) -> Self;
 }
@@ -165,22 +165,13 @@ pub fn leaky_tanh_with<T: Activation>(
     crate::kernel::dispatch!(kernel, leaky_avx512, leaky_avx2, leaky_portable, (a, b, x, pre, next))
 }
 
-/// `x_i ← tanh(x_i)` over a slice, on the fastest kernel.
-pub fn tanh_in_place(x: &mut [f64]) {
-    crate::kernel::dispatch!(Kernel::best(), tanh_avx512, tanh_avx2, tanh_portable, (x))
+/// `out_i = tanh(x_i)` over a slice, on the fastest kernel.
+pub fn tanh_into(x: &[f64], out: &mut [f64]) {
+    crate::kernel::dispatch!(Kernel::best(), tanh_avx512, tanh_avx2, tanh_portable, (x, out))
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn leaky_avx512<T: Activation>(a: T, b: T, x: &[T], pre: &[T], next: &mut [T]) {
-    leaky_portable(a, b, x, pre, next);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn leaky_avx2<T: Activation>(a: T, b: T, x: &[T], pre: &[T], next: &mut [T]) {
-    leaky_portable(a, b, x, pre, next);
-}
+crate::kernel::target_wrappers!(leaky_avx512, leaky_avx2 => leaky_portable
+    <T: Activation>(a: T, b: T, x: &[T], pre: &[T], next: &mut [T]));
 
 #[inline(always)]
 fn leaky_portable<T: Activation>(a: T, b: T, x: &[T], pre: &[T], next: &mut [T]) {
@@ -189,22 +180,13 @@ fn leaky_portable<T: Activation>(a: T, b: T, x: &[T], pre: &[T], next: &mut [T])
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn tanh_avx512(x: &mut [f64]) {
-    tanh_portable(x);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn tanh_avx2(x: &mut [f64]) {
-    tanh_portable(x);
-}
+crate::kernel::target_wrappers!(tanh_avx512, tanh_avx2 => tanh_portable
+    (x: &[f64], out: &mut [f64]));
 
 #[inline(always)]
-fn tanh_portable(x: &mut [f64]) {
-    for v in x {
-        *v = tanh(*v);
+fn tanh_portable(x: &[f64], out: &mut [f64]) {
+    for (o, &v) in out.iter_mut().zip(x) {
+        *o = tanh(v);
     }
 }
 
@@ -338,8 +320,8 @@ mod tests {
             leaky_tanh_with(k, 0.3f32, 0.7f32, &x32, &pre32, &mut got32);
             assert_eq!(got32, want32, "{k:?} f32");
         }
-        let mut t = pre.clone();
-        tanh_in_place(&mut t);
+        let mut t = vec![0.0; n];
+        tanh_into(&pre, &mut t);
         assert!(t.iter().zip(&pre).all(|(a, &p)| a.to_bits() == tanh(p).to_bits()));
     }
 }

@@ -137,17 +137,8 @@ fn hqr_portable(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> 
     hqr(n, h)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn hqr_avx512(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
-    hqr_portable(n, h)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn hqr_avx2(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
-    hqr_portable(n, h)
-}
+crate::kernel::target_wrappers!(hqr_avx512, hqr_avx2 => hqr_portable
+    (n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError>);
 
 /// All eigenvalues `(re, im)` of the row-major upper Hessenberg `h` (taken; entries below the
 /// subdiagonal must be zero) by the Francis double-shift QR iteration of [`eigenvalues_hqr`].
@@ -563,6 +554,21 @@ mod tests {
             assert!((s1 - tr).abs() < 1e-10 * n as f64, "n={n}: Σλ {s1} vs tr {tr}");
             assert!((s2 - tr2).abs() < 1e-9 * n as f64, "n={n}: Σλ² {s2} vs tr A² {tr2}");
             assert!(imag.abs() < 1e-10 * n as f64, "n={n}: unpaired imaginary parts {imag}");
+        }
+    }
+
+    #[test]
+    fn every_kernel_gives_the_portable_eigenvalues() {
+        for (n, seed) in [(3, 2), (57, 4), (100, 5)] {
+            let a = random(n, seed);
+            let want = eigenvalues_hqr_with(Kernel::Portable, n, &a).unwrap();
+            for k in Kernel::available() {
+                let got = eigenvalues_hqr_with(k, n, &a).unwrap();
+                let bits = |v: &[(f64, f64)]| -> Vec<(u64, u64)> {
+                    v.iter().map(|&(r, i)| (r.to_bits(), i.to_bits())).collect()
+                };
+                assert_eq!(bits(&got), bits(&want), "n={n}, {k:?}");
+            }
         }
     }
 

@@ -50,6 +50,27 @@ macro_rules! dispatch {
 }
 pub(crate) use dispatch;
 
+/// Defines the two vector kernels [`dispatch!`] calls: `$avx512` and `$avx2`, each the body
+/// of the `#[inline(always)]` function `$portable` compiled under its `#[target_feature]`
+/// (LLVM then vectorises it for that instruction set). Only on x86-64.
+macro_rules! target_wrappers {
+    ($avx512:ident, $avx2:ident => $portable:ident
+        $(<$($g:ident: $bound:path),*>)? ($($arg:ident: $ty:ty),*) $(-> $ret:ty)?) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f")]
+        fn $avx512 $(<$($g: $bound),*>)? ($($arg: $ty),*) $(-> $ret)? {
+            $portable($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx2 $(<$($g: $bound),*>)? ($($arg: $ty),*) $(-> $ret)? {
+            $portable($($arg),*)
+        }
+    };
+}
+pub(crate) use target_wrappers;
+
 /// Rows per panel: two AVX-512 registers of f64 (one of f32), four AVX2 ones.
 pub const PANEL: usize = 16;
 
@@ -205,17 +226,8 @@ impl<T: Lane> Panels<T> {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn mul_acc_avx512<T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
-    mul_acc_portable(n, data, x, y);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn mul_acc_avx2<T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
-    mul_acc_portable(n, data, x, y);
-}
+target_wrappers!(mul_acc_avx512, mul_acc_avx2 => mul_acc_portable
+    <T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]));
 
 /// The kernel itself; inlined into each `target_feature` wrapper, which LLVM then vectorises
 /// for that feature set.

@@ -340,8 +340,7 @@ pub fn kawai_candidate(
         let target = sample_step(k);
         while step < target {
             let u = if step < cfg.pulse_steps { cfg.pulse_amplitude } else { 0.0 };
-            act.copy_from_slice(&x);
-            crate::activation::tanh_in_place(&mut act);
+            crate::activation::tanh_into(&x, &mut act);
             for i in 0..n {
                 let mut s = w_in[i] * u;
                 for p in row_ptr[i]..row_ptr[i + 1] {
