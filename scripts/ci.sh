@@ -14,7 +14,8 @@ cd "$(dirname "$0")/.."
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 export RUSTDOCFLAGS="${RUSTDOCFLAGS:--D warnings}"
 
-step() { printf '\n=== %s ===\n' "$*"; }
+# each step's header says how long CI has run so far, to show where the time goes
+step() { printf '\n=== %s (at %d s) ===\n' "$*" "$SECONDS"; }
 
 if ! command -v cargo-nextest >/dev/null 2>&1; then
   step "installing cargo-nextest"
@@ -25,23 +26,29 @@ fi
 MACHETE_VERSION="0.9.1"
 if ! cargo machete --version 2>/dev/null | grep -q "$MACHETE_VERSION"; then
   step "installing cargo-machete $MACHETE_VERSION"
-  cargo install cargo-machete --locked --version "$MACHETE_VERSION"
+  # --debug: half the install time (51 vs 101 s on 2 cores) for a tool that reads a few files
+  cargo install cargo-machete --locked --debug --version "$MACHETE_VERSION"
 fi
 
 step "format"
 cargo fmt --all -- --check
 step "clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-# the optional faer solver (purkinje-reservoir's `faer` feature, off by default)
-cargo clippy -p purkinje-reservoir --all-targets --features faer --locked -- -D warnings
+# the optional faer solver (purkinje-reservoir's `faer` feature, off by default), on the whole
+# workspace: with `-p purkinje-reservoir` alone, cargo unifies the dependencies' features
+# differently and checks (and below, builds) some 50 dependencies a second time
+cargo clippy --workspace --all-targets --features purkinje-reservoir/faer --locked -- -D warnings
 step "unused dependencies (each crate's Cargo.toml lists what it uses)"
 # exits non-zero on any finding; a true false positive goes in that crate's
 # [package.metadata.cargo-machete] ignored = [...], with a comment saying why
 cargo machete
+# before the README's test command, so that the CLI left in target/debug (which pytest runs
+# below) is the default build's
+step "tests of the reservoirs with the optional faer solver (checked against the own one)"
+cargo nextest run --workspace --features purkinje-reservoir/faer --locked --no-fail-fast \
+  -E 'package(purkinje-reservoir)'
 step "tests (the README's test command)"
 cargo nextest run --workspace --locked --no-fail-fast
-step "tests of the reservoirs with the optional faer solver (checked against the own one)"
-cargo nextest run -p purkinje-reservoir --features faer --locked --no-fail-fast
 step "doc tests"
 cargo test --workspace --doc --locked
 
