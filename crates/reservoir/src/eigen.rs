@@ -147,8 +147,11 @@ pub(crate) fn hessenberg_eigenvalues(
     mut h: Vec<f64>,
 ) -> Result<Vec<(f64, f64)>, EigenError> {
     assert_eq!(h.len(), n * n, "matrix data does not match its size");
-    hqr(n, &mut h)
+    crate::kernel::dispatch!(Kernel::best(), qr_avx512, qr_avx2, hqr, (n, &mut h))
 }
+
+crate::kernel::target_wrappers!(qr_avx512, qr_avx2 => hqr
+    (n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError>);
 
 /// Reduces row-major `a` to upper Hessenberg form in place by Householder reflections
 /// (similarity transforms; entries below the subdiagonal are left as garbage-free zeros).

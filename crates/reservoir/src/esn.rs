@@ -30,8 +30,10 @@ pub const ESN_INPUT_LABEL: &str = "esn.module.input";
 /// The ESN caches' format (radii and features), bumped apart from reBASICS's
 /// [`crate::rebasics::CACHE_FORMAT_VERSION`]: 3 since Arnoldi's products run on row panels
 /// (issue 12), which changes the last bits of ρ for N ≥ 500 not a multiple of 8; 4 since tanh
-/// is [`crate::activation::tanh`] (the features' last bits change).
-pub const ESN_CACHE_FORMAT_VERSION: u32 = 4;
+/// is [`crate::activation::tanh`] (the features' last bits change); 5 since Arnoldi follows
+/// the dominant Ritz value between dense solves ([`crate::krylov`]) and so may stop at
+/// another step (ρ's last bits change for some modules with N ≥ 500).
+pub const ESN_CACHE_FORMAT_VERSION: u32 = 5;
 
 /// What the radii cache stores: ρ(W) of modules 0, 1, … before rescaling, as `f64::to_bits`.
 /// ρ(W) depends only on the recurrent draw, so the entry is keyed by N, p and the seed alone.

@@ -14,18 +14,28 @@
 //! The eigenvalues of `H_m` (Ritz values, by [`crate::eigen`]'s Francis QR) approximate the
 //! outer eigenvalues of A first. For a Ritz pair `(θ, y)` (`H_m y = θ y`, `‖y‖ = 1`) the
 //! residual is exact and cheap: `‖A V_m y − θ V_m y‖ = |h_{m+1,m}| · |y_m|`, i.e. θ is an exact
-//! eigenvalue of a matrix within that distance of A. From [`CHECK_FROM`] steps on, every
-//! [`CHECK_EVERY`] steps, the Ritz value θ of largest modulus is taken as ρ(A) once
+//! eigenvalue of a matrix within that distance of A. ρ(A) is the modulus of the Ritz value θ
+//! of largest modulus once
 //!
 //! - its relative residual `|h_{m+1,m}| |y_m| / |θ|` is at most [`RESIDUAL_TOL`], and
-//! - |θ| agrees with the previous check's largest |θ| to [`AGREE_TOL`] (relative), so a
-//!   larger eigenvalue that Arnoldi had not yet found would have had to stay hidden over
-//!   [`CHECK_EVERY`] further steps.
+//! - |θ| agrees to [`AGREE_TOL`] (relative) with the same Ritz value at the check before, and
+//! - the dense solve of `H_m` at that step finds no Ritz value of larger modulus.
+//!
+//! A dense solve of `H_m` costs O(m³) (about 70 Arnoldi steps' worth at m = 300), so it is
+//! not done at every check. The first check, at [`CHECK_FROM`] steps, solves `H_m` densely
+//! and picks the largest Ritz value. Later checks only *follow* it: [`REFINE_STEPS`] steps of
+//! Rayleigh quotient iteration on `H_m` from its last value (O(m²) each) give its new value
+//! and residual. Once those pass the first two tests, a second dense solve checks the third.
+//! If that solve finds a larger Ritz value, Arnoldi follows that one from there (a third
+//! solve and more). Checks come [`CHECK_EVERY`] steps apart, or later: where the residual,
+//! falling geometrically at the rate between the last two checks, is predicted to reach the
+//! tolerance ([`MAX_JUMP`] steps at most), so that most runs need two dense solves, one of a
+//! small `H_m`.
 //!
 //! Otherwise, after [`MAX_STEPS`] steps or on an invariant subspace (`h_{m+1,m} = 0`, which
 //! holds only some of the eigenvalues), it gives up ([`arnoldi_radius`] returns `None`) and
 //! the caller falls back to the dense solve. On uniform random 1000 × 1000 matrices it stops
-//! after about 260–300 steps (BENCHMARKS.md, issue 12); the tests check it against the dense
+//! after about 280–320 steps (BENCHMARKS.md, issue 12); the tests check it against the dense
 //! solve. The start vector is fixed and everything runs on one thread in a fixed order, so
 //! the result depends on nothing but the matrix.
 
@@ -33,15 +43,22 @@ use crate::eigen::{self, EigenError};
 use crate::kernel::Panels;
 
 /// First step count at which convergence is checked.
-pub const CHECK_FROM: usize = 240;
+pub const CHECK_FROM: usize = 150;
 /// Steps between checks.
-pub const CHECK_EVERY: usize = 20;
+pub const CHECK_EVERY: usize = 10;
 /// Most Arnoldi steps before giving up.
 pub const MAX_STEPS: usize = 400;
 /// Largest relative residual `|h_{m+1,m}| |y_m| / |θ|` accepted.
 pub const RESIDUAL_TOL: f64 = 1e-14;
 /// Largest relative change of the largest |θ| between two checks accepted.
 pub const AGREE_TOL: f64 = 1e-13;
+/// Largest relative difference between the followed Ritz value's modulus and the dense
+/// solve's largest one for the two to count as the same eigenvalue.
+pub const SAME_TOL: f64 = 1e-10;
+/// Most steps between two checks.
+pub const MAX_JUMP: usize = 40;
+/// Rayleigh quotient iteration steps that refine a followed Ritz value.
+pub const REFINE_STEPS: usize = 3;
 
 /// What [`arnoldi_radius`] found.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,6 +69,9 @@ pub struct KrylovRadius {
     pub steps: usize,
     /// The relative residual of that Ritz pair.
     pub residual: f64,
+    /// Dense eigenvalue solves of the small Hessenberg H taken on the way (two when the
+    /// first one's largest Ritz value is the one that converges).
+    pub dense_solves: usize,
 }
 
 /// ρ of the row-major `n × n` matrix `a` by Arnoldi (module docs), or `None` when it did not
@@ -79,7 +99,10 @@ pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, Ei
     normalise(&mut v[..n]);
     let mut w = vec![0.0; n];
     let mut coef = vec![0.0; max_steps + 1];
-    let mut previous: Option<f64> = None;
+    // The Ritz value followed from check to check, and the step of the next check.
+    let mut followed: Option<Followed> = None;
+    let mut next_check = CHECK_FROM;
+    let mut dense_solves = 0;
     for j in 0..max_steps {
         w.fill(0.0);
         a.mul_acc(&v[j * n..(j + 1) * n], &mut w);
@@ -116,25 +139,123 @@ pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, Ei
             *x = wi / beta;
         }
         let m = j + 1;
-        if m >= CHECK_FROM && (m - CHECK_FROM).is_multiple_of(CHECK_EVERY) {
-            let hm: Vec<f64> = (0..m * m).map(|idx| h[(idx / m) * hc + idx % m]).collect();
-            let ritz = eigen::hessenberg_eigenvalues(m, hm.clone())?;
-            let Some(&(re, im)) =
-                ritz.iter().max_by(|p, q| p.0.hypot(p.1).total_cmp(&q.0.hypot(q.1)))
-            else {
-                return Ok(None);
-            };
-            let theta = re.hypot(im);
-            let y_last = ritz_vector_last(m, &hm, re, im);
-            let residual = beta * y_last / theta;
-            let agrees = previous.is_some_and(|p| (p - theta).abs() <= AGREE_TOL * theta);
-            if residual <= RESIDUAL_TOL && agrees {
-                return Ok(Some(KrylovRadius { radius: theta, steps: m, residual }));
-            }
-            previous = Some(theta);
+        if m != next_check {
+            continue;
         }
+        let hm = leading_block(&h, hc, m);
+        let Some(last) = followed else {
+            // First check (and after losing the followed value): every Ritz value (the dense
+            // solve), the largest one's residual, and the Ritz value nearest it of the H
+            // CHECK_EVERY steps back (H's leading block).
+            let Some(theta) = largest_ritz(m, &hm)? else { return Ok(None) };
+            dense_solves += 1;
+            let residual = beta * ritz_vector_last(m, &hm, theta.0, theta.1) / modulus(theta);
+            let before = m - CHECK_EVERY;
+            let earlier = rayleigh_refine(before, &leading_block(&h, hc, before), theta);
+            if residual <= RESIDUAL_TOL && earlier.is_some_and(|e| agree(e.theta, theta)) {
+                return Ok(Some(KrylovRadius {
+                    radius: modulus(theta),
+                    steps: m,
+                    residual,
+                    dense_solves,
+                }));
+            }
+            followed = Some(Followed { theta, m, residual });
+            next_check = m + CHECK_EVERY;
+            continue;
+        };
+        // Later checks: follow the Ritz value (Rayleigh quotient iteration on H); once it has
+        // converged, the dense solve confirms that no larger one has appeared.
+        let Some(now) = rayleigh_refine(m, &hm, last.theta) else {
+            followed = None;
+            next_check = m + CHECK_EVERY;
+            continue;
+        };
+        let residual = beta * now.y_last / modulus(now.theta);
+        if !(residual <= RESIDUAL_TOL && agree(now.theta, last.theta)) {
+            next_check = predicted_check(last.m, last.residual, m, residual, max_steps);
+            followed = Some(Followed { theta: now.theta, m, residual });
+            continue;
+        }
+        let Some(theta) = largest_ritz(m, &hm)? else { return Ok(None) };
+        dense_solves += 1;
+        if (modulus(theta) - modulus(now.theta)).abs() <= SAME_TOL * modulus(theta) {
+            let residual = beta * ritz_vector_last(m, &hm, theta.0, theta.1) / modulus(theta);
+            if residual <= RESIDUAL_TOL {
+                return Ok(Some(KrylovRadius {
+                    radius: modulus(theta),
+                    steps: m,
+                    residual,
+                    dense_solves,
+                }));
+            }
+        }
+        // A larger Ritz value has appeared (or the dense solve's pair has not converged yet):
+        // follow it from here.
+        let residual = beta * ritz_vector_last(m, &hm, theta.0, theta.1) / modulus(theta);
+        followed = Some(Followed { theta, m, residual });
+        next_check = m + CHECK_EVERY;
     }
     Ok(None)
+}
+
+/// A complex number `(re, im)`.
+type C = (f64, f64);
+
+fn modulus(z: C) -> f64 {
+    z.0.hypot(z.1)
+}
+
+/// Whether two Ritz values' moduli agree to [`AGREE_TOL`].
+fn agree(a: C, b: C) -> bool {
+    (modulus(a) - modulus(b)).abs() <= AGREE_TOL * modulus(a)
+}
+
+/// The leading `m × m` block of the `(max_steps + 1) × hc` row-major H: `H_m`.
+fn leading_block(h: &[f64], hc: usize, m: usize) -> Vec<f64> {
+    (0..m * m).map(|idx| h[(idx / m) * hc + idx % m]).collect()
+}
+
+/// The Ritz value of largest modulus: every eigenvalue of the upper Hessenberg `hm` by the
+/// dense Francis QR. `None` for an empty matrix.
+fn largest_ritz(m: usize, hm: &[f64]) -> Result<Option<C>, EigenError> {
+    let ritz = eigen::hessenberg_eigenvalues(m, hm.to_vec())?;
+    Ok(ritz.into_iter().max_by(|p, q| modulus(*p).total_cmp(&modulus(*q))))
+}
+
+/// The Ritz value followed between checks: its value, residual and the step of its check.
+#[derive(Debug, Clone, Copy)]
+struct Followed {
+    theta: C,
+    m: usize,
+    residual: f64,
+}
+
+/// The step of the next check after checks at steps `m0` and `m1` found the followed Ritz
+/// value's relative residual `r0` and `r1`: [`CHECK_EVERY`] steps before the step at which the
+/// residual, falling geometrically at the rate between the two, reaches [`RESIDUAL_TOL`] (so
+/// that the check there has an agreeing one before it), at least `m1 + CHECK_EVERY` and at
+/// most `m1 + MAX_JUMP` and `max_steps` (convergence speeds up as the Krylov space grows, so
+/// the prediction errs late).
+fn predicted_check(m0: usize, r0: f64, m1: usize, r1: f64, max_steps: usize) -> usize {
+    let soonest = m1 + CHECK_EVERY;
+    let per_step = (r1 / r0).ln() / (m1 - m0) as f64;
+    let to_go = (RESIDUAL_TOL / r1).ln() / per_step; // steps until the tolerance
+    let at = if per_step < 0.0 && to_go.is_finite() {
+        soonest.max(m1 + (to_go.ceil() as usize).saturating_sub(CHECK_EVERY))
+    } else {
+        soonest
+    };
+    at.min(m1 + MAX_JUMP).min(max_steps)
+}
+
+/// A Ritz pair refined by [`rayleigh_refine`].
+#[derive(Debug, Clone, Copy)]
+struct Refined {
+    /// The Ritz value.
+    theta: C,
+    /// |y_m| of its unit Ritz vector y.
+    y_last: f64,
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -161,69 +282,125 @@ fn normalise(x: &mut [f64]) {
     }
 }
 
+fn mul(a: C, b: C) -> C {
+    (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0)
+}
+
+fn div(a: C, b: C) -> C {
+    let d = b.0 * b.0 + b.1 * b.1;
+    ((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
+}
+
+/// One step of inverse iteration: `(H − shift I)⁻¹ y`, normalised to unit length, for the
+/// m × m upper Hessenberg `hm` (row-major), in complex arithmetic (Gaussian elimination with
+/// partial pivoting down the subdiagonal; a zero pivot is replaced by `ε · scale`). `None`
+/// when the result is not finite. `u` is scratch of m × m.
+fn inverse_step(
+    m: usize,
+    hm: &[f64],
+    shift: C,
+    scale: f64,
+    y: &[C],
+    u: &mut Vec<C>,
+) -> Option<Vec<C>> {
+    u.clear();
+    u.extend(hm.iter().map(|&v| (v, 0.0)));
+    for i in 0..m {
+        u[i * m + i].0 -= shift.0;
+        u[i * m + i].1 -= shift.1;
+    }
+    let mut b = y.to_vec();
+    for i in 0..m.saturating_sub(1) {
+        let (p, q) = (u[i * m + i], u[(i + 1) * m + i]);
+        if modulus(q) > modulus(p) {
+            for j in i..m {
+                u.swap(i * m + j, (i + 1) * m + j);
+            }
+            b.swap(i, i + 1);
+        }
+        let piv = u[i * m + i];
+        if piv == (0.0, 0.0) {
+            continue;
+        }
+        let f = div(u[(i + 1) * m + i], piv);
+        for j in i..m {
+            let t = mul(f, u[i * m + j]);
+            u[(i + 1) * m + j].0 -= t.0;
+            u[(i + 1) * m + j].1 -= t.1;
+        }
+        let t = mul(f, b[i]);
+        b[i + 1].0 -= t.0;
+        b[i + 1].1 -= t.1;
+    }
+    for i in (0..m).rev() {
+        let mut s = b[i];
+        for j in i + 1..m {
+            let t = mul(u[i * m + j], b[j]);
+            s.0 -= t.0;
+            s.1 -= t.1;
+        }
+        let mut d = u[i * m + i];
+        if d == (0.0, 0.0) {
+            d = (f64::EPSILON * scale, 0.0);
+        }
+        b[i] = div(s, d);
+    }
+    let norm = b.iter().map(|c| c.0 * c.0 + c.1 * c.1).sum::<f64>().sqrt();
+    if !(norm.is_finite() && norm > 0.0) {
+        return None;
+    }
+    Some(b.iter().map(|c| (c.0 / norm, c.1 / norm)).collect())
+}
+
 /// |y_m| for the unit eigenvector y of the m × m upper Hessenberg `hm` (row-major) for the
-/// eigenvalue `re + i·im`: two steps of inverse iteration with a shift a hair off θ, in
-/// complex arithmetic (Gaussian elimination with partial pivoting down the subdiagonal).
+/// eigenvalue `re + i·im`: two steps of inverse iteration with a shift a hair off θ.
 fn ritz_vector_last(m: usize, hm: &[f64], re: f64, im: f64) -> f64 {
-    type C = (f64, f64);
-    let mul = |a: C, b: C| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
-    let div = |a: C, b: C| {
-        let d = b.0 * b.0 + b.1 * b.1;
-        ((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
-    };
     let scale = re.hypot(im).max(f64::MIN_POSITIVE);
     let shift = (re + 1e-13 * scale, im);
     let mut y: Vec<C> = vec![(1.0, 0.0); m];
+    let mut u = Vec::with_capacity(m * m);
     for _ in 0..2 {
-        // LU of (H − shift I), an upper Hessenberg matrix, with row swaps between i and i+1.
-        let mut u: Vec<C> = (0..m * m).map(|idx| (hm[idx], 0.0)).collect();
-        for i in 0..m {
-            u[i * m + i].0 -= shift.0;
-            u[i * m + i].1 -= shift.1;
+        match inverse_step(m, hm, shift, scale, &y, &mut u) {
+            Some(next) => y = next,
+            None => return f64::INFINITY,
         }
-        let mut b = y.clone();
-        for i in 0..m.saturating_sub(1) {
-            let (p, q) = (u[i * m + i], u[(i + 1) * m + i]);
-            if q.0.hypot(q.1) > p.0.hypot(p.1) {
-                for j in i..m {
-                    u.swap(i * m + j, (i + 1) * m + j);
-                }
-                b.swap(i, i + 1);
-            }
-            let piv = u[i * m + i];
-            if piv == (0.0, 0.0) {
-                continue;
-            }
-            let f = div(u[(i + 1) * m + i], piv);
-            for j in i..m {
-                let t = mul(f, u[i * m + j]);
-                u[(i + 1) * m + j].0 -= t.0;
-                u[(i + 1) * m + j].1 -= t.1;
-            }
-            let t = mul(f, b[i]);
-            b[i + 1].0 -= t.0;
-            b[i + 1].1 -= t.1;
-        }
-        for i in (0..m).rev() {
-            let mut s = b[i];
-            for j in i + 1..m {
-                let t = mul(u[i * m + j], b[j]);
-                s.0 -= t.0;
-                s.1 -= t.1;
-            }
-            let mut d = u[i * m + i];
-            if d == (0.0, 0.0) {
-                d = (f64::EPSILON * scale, 0.0);
-            }
-            b[i] = div(s, d);
-        }
-        let norm = b.iter().map(|c| c.0 * c.0 + c.1 * c.1).sum::<f64>().sqrt();
-        if !(norm.is_finite() && norm > 0.0) {
-            return f64::INFINITY;
-        }
-        y = b.iter().map(|c| (c.0 / norm, c.1 / norm)).collect();
     }
-    y[m - 1].0.hypot(y[m - 1].1)
+    modulus(y[m - 1])
+}
+
+/// The Ritz value of the m × m upper Hessenberg `hm` near `start`, by [`REFINE_STEPS`] steps
+/// of Rayleigh quotient iteration (inverse iteration from `start`, then each step shifted by
+/// the Rayleigh quotient `θ = yᴴ H y` of the last, unit, vector), with |y_m|. `None` when a
+/// step is not finite (`m = 0` included).
+fn rayleigh_refine(m: usize, hm: &[f64], start: C) -> Option<Refined> {
+    if m == 0 {
+        return None;
+    }
+    let scale = modulus(start).max(f64::MIN_POSITIVE);
+    let mut theta = start;
+    let mut y: Vec<C> = vec![(1.0, 0.0); m];
+    let mut u = Vec::with_capacity(m * m);
+    for _ in 0..REFINE_STEPS {
+        y = inverse_step(m, hm, theta, scale, &y, &mut u)?;
+        // θ = yᴴ (H y), H upper Hessenberg.
+        let mut q = (0.0, 0.0);
+        for i in 0..m {
+            let mut hy = (0.0, 0.0);
+            for (j, yj) in y.iter().enumerate().skip(i.saturating_sub(1)) {
+                let v = hm[i * m + j];
+                hy.0 += v * yj.0;
+                hy.1 += v * yj.1;
+            }
+            let t = mul((y[i].0, -y[i].1), hy);
+            q.0 += t.0;
+            q.1 += t.1;
+        }
+        if !(q.0.is_finite() && q.1.is_finite()) {
+            return None;
+        }
+        theta = q;
+    }
+    Some(Refined { theta, y_last: modulus(y[m - 1]) })
 }
 
 #[cfg(test)]
@@ -256,6 +433,54 @@ mod tests {
             let k = arnoldi_radius(n, &a).unwrap().expect("converged");
             assert!((k.radius - dense).abs() <= 1e-12 * dense, "n={n}: {} vs {dense}", k.radius);
             assert!(k.residual <= RESIDUAL_TOL && k.steps < n);
+            assert_eq!(k.dense_solves, 2, "n={n}: {k:?}");
+        }
+    }
+
+    /// `P R P + λ u uᵀ` (P = I − u uᵀ, R uniform random): λ with eigenvector u, whose
+    /// component along Arnoldi's start vector is `tiny`; the rest of the spectrum is P R P's.
+    fn hidden_eigenvalue(n: usize, lambda: f64, tiny: f64, seed: u64) -> Vec<f64> {
+        let r = random(n, seed, 1.0);
+        let v1: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (0.37 * i as f64).sin()).collect();
+        let v1n = dot(&v1, &v1).sqrt();
+        let v1: Vec<f64> = v1.iter().map(|x| x / v1n).collect();
+        let z: Vec<f64> = (0..n).map(|i| ((i * 7919 % 104_729) as f64).sin()).collect();
+        let zv = dot(&z, &v1);
+        let mut u: Vec<f64> = z.iter().zip(&v1).map(|(a, b)| a - zv * b).collect();
+        let un = dot(&u, &u).sqrt();
+        for (x, b) in u.iter_mut().zip(&v1) {
+            *x = *x / un + tiny * b;
+        }
+        let un = dot(&u, &u).sqrt();
+        u.iter_mut().for_each(|x| *x /= un);
+        // P R P = R − u (uᵀR) − (R u) uᵀ + (uᵀ R u) u uᵀ
+        let ru: Vec<f64> = (0..n).map(|i| dot(&r[i * n..(i + 1) * n], &u)).collect();
+        let utr: Vec<f64> = (0..n).map(|j| (0..n).map(|i| u[i] * r[i * n + j]).sum()).collect();
+        let utru = dot(&u, &ru);
+        let mut a = r;
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] += -u[i] * utr[j] - ru[i] * u[j] + (utru + lambda) * u[i] * u[j];
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn a_larger_eigenvalue_found_late_is_the_radius() {
+        let n = 600;
+        for (lambda, tiny) in [(7.3, 1e-6), (7.6, 1e-10), (7.4, 1e-14)] {
+            let a = hidden_eigenvalue(n, lambda, tiny, 11);
+            let dense = eigen::eigenvalues_hqr(n, &a)
+                .unwrap()
+                .iter()
+                .map(|(r, i)| r.hypot(*i))
+                .fold(0.0, f64::max);
+            let k = arnoldi_radius(n, &a).unwrap().expect("converged");
+            assert!((k.radius - lambda).abs() <= 1e-12 * lambda, "{} vs {lambda}", k.radius);
+            assert!((k.radius - dense).abs() <= 1e-12 * dense, "{} vs {dense}", k.radius);
+            // the first solve's largest Ritz value was another one: three dense solves
+            assert_eq!(k.dense_solves, 3, "{k:?}");
         }
     }
 
