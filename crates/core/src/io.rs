@@ -167,23 +167,20 @@ impl Table {
 
 /// Writes a row-major `rows × cols` matrix as a little-endian `f64` `.npy` file, atomically.
 pub fn write_npy(path: &Path, rows: usize, cols: usize, data: &[f64]) -> Result<(), IoError> {
-    use ndarray_npy::WriteNpyExt as _;
-    let arr = ndarray::Array2::from_shape_vec((rows, cols), data.to_vec())
-        .map_err(|e| IoError::Npy { path: path.into(), problem: e.to_string() })?;
-    let mut bytes = Vec::new();
-    arr.write_npy(&mut bytes)
-        .map_err(|e| IoError::Npy { path: path.into(), problem: e.to_string() })?;
-    write_atomic(path, &bytes)
+    if data.len() != rows * cols {
+        return Err(IoError::Npy {
+            path: path.into(),
+            problem: format!("{} values for a {rows} x {cols} matrix", data.len()),
+        });
+    }
+    write_atomic(path, &crate::npy::encode(rows, cols, data))
 }
 
-/// Reads a 2-D `f64` `.npy` file as `(rows, cols, row-major data)`.
+/// Reads a 2-D `.npy` file (float64, float32, int64 or int32; C or Fortran order; see
+/// [`crate::npy`]) as `(rows, cols, row-major f64 data)`.
 pub fn read_npy(path: &Path) -> Result<(usize, usize, Vec<f64>), IoError> {
-    use ndarray_npy::ReadNpyExt as _;
-    let f = fs::File::open(path).map_err(os(path))?;
-    let arr = ndarray::Array2::<f64>::read_npy(f)
-        .map_err(|e| IoError::Npy { path: path.into(), problem: e.to_string() })?;
-    let (r, c) = arr.dim();
-    Ok((r, c, arr.iter().copied().collect()))
+    let bytes = fs::read(path).map_err(os(path))?;
+    crate::npy::decode(&bytes).map_err(|problem| IoError::Npy { path: path.into(), problem })
 }
 
 /// Serialises `value` as pretty JSON and writes it atomically.

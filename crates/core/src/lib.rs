@@ -12,10 +12,12 @@
 //! - [`seed`]: deterministic seed derivation (every module/run draws from its own ChaCha stream).
 //! - [`Matrix`] — a row-major `f64` matrix, the exchange format between stages.
 //! - [`metrics`]: the movement MSE (px², numpy's convention) and mean distance, defined once.
-//! - [`io`]: atomic file writes, CSV and `.npy` helpers with errors that name the file and line.
+//! - [`io`]: atomic file writes, CSV and `.npy` helpers with errors that name the file and line;
+//!   [`npy`]: numpy's `.npy` format for 2-D arrays.
 
 pub mod io;
 pub mod metrics;
+pub mod npy;
 pub mod robot;
 pub mod seed;
 pub mod units;

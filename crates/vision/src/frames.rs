@@ -9,7 +9,6 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, ImageReader, Rgb, RgbImage};
-use imageproc::drawing::{draw_hollow_circle_mut, draw_line_segment_mut};
 use serde::Serialize;
 
 use crate::depth::{DepthImage, DepthReader};
@@ -195,19 +194,67 @@ pub fn annotate(frame: &RgbImage, detection: Option<&Detection>) -> RgbImage {
             let c = (d.centre.x.round() as i32, d.centre.y.round() as i32);
             let r = d.radius_px.round() as i32;
             for dr in -1..=1 {
-                draw_hollow_circle_mut(&mut img, c, (r + dr).max(0), green);
+                draw_circle(&mut img, c, (r + dr).max(0), green);
             }
-            let (x, y) = (d.centre.x as f32, d.centre.y as f32);
-            draw_line_segment_mut(&mut img, (x - 5.0, y), (x + 5.0, y), green);
-            draw_line_segment_mut(&mut img, (x, y - 5.0), (x, y + 5.0), green);
+            let (x, y) = c;
+            draw_line(&mut img, (x - 5, y), (x + 5, y), green);
+            draw_line(&mut img, (x, y - 5), (x, y + 5), green);
         }
         None => {
             let red = Rgb([255, 0, 0]);
-            draw_line_segment_mut(&mut img, (2.0, 2.0), (22.0, 22.0), red);
-            draw_line_segment_mut(&mut img, (22.0, 2.0), (2.0, 22.0), red);
+            draw_line(&mut img, (2, 2), (22, 22), red);
+            draw_line(&mut img, (22, 2), (2, 22), red);
         }
     }
     img
+}
+
+/// Sets pixel (x, y) when it lies inside the image.
+fn put(img: &mut RgbImage, x: i32, y: i32, colour: Rgb<u8>) {
+    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
+        img.put_pixel(x as u32, y as u32, colour);
+    }
+}
+
+/// A one-pixel circle of radius `r` about `c` (the midpoint algorithm: the pixels nearest
+/// the circle, eight octants mirrored), clipped to the image.
+fn draw_circle(img: &mut RgbImage, c: (i32, i32), r: i32, colour: Rgb<u8>) {
+    let (mut x, mut y) = (r, 0);
+    let mut err = 1 - r;
+    while x >= y {
+        for (dx, dy) in [(x, y), (y, x), (-y, x), (-x, y), (-x, -y), (-y, -x), (y, -x), (x, -y)] {
+            put(img, c.0 + dx, c.1 + dy, colour);
+        }
+        y += 1;
+        if err < 0 {
+            err += 2 * y + 1;
+        } else {
+            x -= 1;
+            err += 2 * (y - x) + 1;
+        }
+    }
+}
+
+/// A one-pixel line from `a` to `b`, both included (Bresenham), clipped to the image.
+fn draw_line(img: &mut RgbImage, a: (i32, i32), b: (i32, i32), colour: Rgb<u8>) {
+    let (dx, dy) = ((b.0 - a.0).abs(), -(b.1 - a.1).abs());
+    let (sx, sy) = ((b.0 - a.0).signum(), (b.1 - a.1).signum());
+    let (mut x, mut y, mut err) = (a.0, a.1, dx + dy);
+    loop {
+        put(img, x, y, colour);
+        if (x, y) == b {
+            break;
+        }
+        let e2 = 2 * err;
+        if e2 >= dy {
+            err += dy;
+            x += sx;
+        }
+        if e2 <= dx {
+            err += dx;
+            y += sy;
+        }
+    }
 }
 
 /// Saves an RGB image (format from the extension: .png or .jpg).
@@ -223,6 +270,48 @@ pub fn save_depth(path: &Path, img: &DepthImage) -> Result<(), VisionError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn set_pixels(img: &RgbImage) -> Vec<(i32, i32)> {
+        img.enumerate_pixels()
+            .filter(|(_, _, p)| p.0 != [0, 0, 0])
+            .map(|(x, y, _)| (x as i32, y as i32))
+            .collect()
+    }
+
+    #[test]
+    fn circle_pixels_lie_on_the_circle_and_close_it() {
+        for r in [0, 1, 2, 5, 12, 30] {
+            let mut img = RgbImage::new(80, 80);
+            draw_circle(&mut img, (40, 40), r, Rgb([0, 255, 0]));
+            let px = set_pixels(&img);
+            for &(x, y) in &px {
+                let d = f64::from((x - 40).pow(2) + (y - 40).pow(2)).sqrt();
+                assert!((d - f64::from(r)).abs() <= 0.75, "r={r}: ({x},{y}) at {d}");
+            }
+            // closed: every column the circle spans has a pixel above and below the centre
+            for x in 40 - r..=40 + r {
+                assert!(px.iter().any(|&(px, py)| px == x && py <= 40), "r={r} x={x}");
+                assert!(px.iter().any(|&(px, py)| px == x && py >= 40), "r={r} x={x}");
+            }
+        }
+    }
+
+    #[test]
+    fn lines_join_their_ends_and_clip_at_the_border() {
+        let mut img = RgbImage::new(30, 30);
+        draw_line(&mut img, (2, 2), (22, 22), Rgb([255, 0, 0]));
+        let px = set_pixels(&img);
+        assert_eq!(px.len(), 21);
+        assert!(px.iter().all(|&(x, y)| x == y));
+        let mut img = RgbImage::new(30, 30);
+        draw_line(&mut img, (-5, 10), (40, 10), Rgb([255, 0, 0]));
+        draw_circle(&mut img, (0, 0), 12, Rgb([255, 0, 0]));
+        assert!(set_pixels(&img).iter().any(|&(x, y)| (x, y) == (29, 10)));
+        let mut img = RgbImage::new(30, 30);
+        draw_line(&mut img, (20, 3), (4, 9), Rgb([255, 0, 0]));
+        let px = set_pixels(&img);
+        assert!(px.contains(&(20, 3)) && px.contains(&(4, 9)) && px.len() == 17);
+    }
 
     #[test]
     fn depth_path_and_file_kinds() {
