@@ -147,9 +147,8 @@ pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, Ei
             // First check (and after losing the followed value): every Ritz value (the dense
             // solve), the largest one's residual, and the Ritz value nearest it of the H
             // CHECK_EVERY steps back (H's leading block).
-            let Some(theta) = largest_ritz(m, &hm)? else { return Ok(None) };
+            let Some((theta, residual)) = dense_ritz(m, &hm, beta)? else { return Ok(None) };
             dense_solves += 1;
-            let residual = beta * ritz_vector_last(m, &hm, theta.0, theta.1) / modulus(theta);
             let before = m - CHECK_EVERY;
             let earlier = rayleigh_refine(before, &leading_block(&h, hc, before), theta);
             if residual <= RESIDUAL_TOL && earlier.is_some_and(|e| agree(e.theta, theta)) {
@@ -177,22 +176,19 @@ pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, Ei
             followed = Some(Followed { theta: now.theta, m, residual });
             continue;
         }
-        let Some(theta) = largest_ritz(m, &hm)? else { return Ok(None) };
+        let Some((theta, residual)) = dense_ritz(m, &hm, beta)? else { return Ok(None) };
         dense_solves += 1;
-        if (modulus(theta) - modulus(now.theta)).abs() <= SAME_TOL * modulus(theta) {
-            let residual = beta * ritz_vector_last(m, &hm, theta.0, theta.1) / modulus(theta);
-            if residual <= RESIDUAL_TOL {
-                return Ok(Some(KrylovRadius {
-                    radius: modulus(theta),
-                    steps: m,
-                    residual,
-                    dense_solves,
-                }));
-            }
+        let same = (modulus(theta) - modulus(now.theta)).abs() <= SAME_TOL * modulus(theta);
+        if same && residual <= RESIDUAL_TOL {
+            return Ok(Some(KrylovRadius {
+                radius: modulus(theta),
+                steps: m,
+                residual,
+                dense_solves,
+            }));
         }
         // A larger Ritz value has appeared (or the dense solve's pair has not converged yet):
         // follow it from here.
-        let residual = beta * ritz_vector_last(m, &hm, theta.0, theta.1) / modulus(theta);
         followed = Some(Followed { theta, m, residual });
         next_check = m + CHECK_EVERY;
     }
@@ -216,11 +212,14 @@ fn leading_block(h: &[f64], hc: usize, m: usize) -> Vec<f64> {
     (0..m * m).map(|idx| h[(idx / m) * hc + idx % m]).collect()
 }
 
-/// The Ritz value of largest modulus: every eigenvalue of the upper Hessenberg `hm` by the
-/// dense Francis QR. `None` for an empty matrix.
-fn largest_ritz(m: usize, hm: &[f64]) -> Result<Option<C>, EigenError> {
+/// The Ritz value of largest modulus (every eigenvalue of the upper Hessenberg `hm` by the
+/// dense Francis QR) and its relative residual `β |y_m| / |θ|`. `None` for an empty matrix.
+fn dense_ritz(m: usize, hm: &[f64], beta: f64) -> Result<Option<(C, f64)>, EigenError> {
     let ritz = eigen::hessenberg_eigenvalues(m, hm.to_vec())?;
-    Ok(ritz.into_iter().max_by(|p, q| modulus(*p).total_cmp(&modulus(*q))))
+    let Some(theta) = ritz.into_iter().max_by(|p, q| modulus(*p).total_cmp(&modulus(*q))) else {
+        return Ok(None);
+    };
+    Ok(Some((theta, beta * ritz_vector_last(m, hm, theta.0, theta.1) / modulus(theta))))
 }
 
 /// The Ritz value followed between checks: its value, residual and the step of its check.
@@ -421,15 +420,16 @@ mod tests {
         a
     }
 
+    /// ρ by the dense solve of every eigenvalue (what Arnoldi is checked against).
+    fn dense_radius(n: usize, a: &[f64]) -> f64 {
+        eigen::eigenvalues_hqr(n, a).unwrap().iter().map(|(r, i)| r.hypot(*i)).fold(0.0, f64::max)
+    }
+
     #[test]
     fn arnoldi_radius_agrees_with_the_dense_solve_to_1e12() {
         for (n, seed, p) in [(300, 1, 1.0), (300, 2, 1.0), (400, 3, 0.1), (500, 4, 1.0)] {
             let a = random(n, seed, p);
-            let dense = eigen::eigenvalues_hqr(n, &a)
-                .unwrap()
-                .iter()
-                .map(|(r, i)| r.hypot(*i))
-                .fold(0.0, f64::max);
+            let dense = dense_radius(n, &a);
             let k = arnoldi_radius(n, &a).unwrap().expect("converged");
             assert!((k.radius - dense).abs() <= 1e-12 * dense, "n={n}: {} vs {dense}", k.radius);
             assert!(k.residual <= RESIDUAL_TOL && k.steps < n);
@@ -471,11 +471,7 @@ mod tests {
         let n = 600;
         for (lambda, tiny) in [(7.3, 1e-6), (7.6, 1e-10), (7.4, 1e-14)] {
             let a = hidden_eigenvalue(n, lambda, tiny, 11);
-            let dense = eigen::eigenvalues_hqr(n, &a)
-                .unwrap()
-                .iter()
-                .map(|(r, i)| r.hypot(*i))
-                .fold(0.0, f64::max);
+            let dense = dense_radius(n, &a);
             let k = arnoldi_radius(n, &a).unwrap().expect("converged");
             assert!((k.radius - lambda).abs() <= 1e-12 * lambda, "{} vs {lambda}", k.radius);
             assert!((k.radius - dense).abs() <= 1e-12 * dense, "{} vs {dense}", k.radius);
