@@ -128,17 +128,9 @@ pub fn eigenvalues_hqr_with(
 ) -> Result<Vec<(f64, f64)>, EigenError> {
     assert_eq!(a.len(), n * n, "matrix data does not match its size");
     let mut h = a.to_vec();
-    crate::kernel::dispatch!(kernel, hqr_avx512, hqr_avx2, hqr_portable, (n, &mut h))
+    reduce_with(kernel, n, &mut h);
+    qr_with(kernel, n, &mut h)
 }
-
-#[inline(always)]
-fn hqr_portable(n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
-    hessenberg(n, h);
-    hqr(n, h)
-}
-
-crate::kernel::target_wrappers!(hqr_avx512, hqr_avx2 => hqr_portable
-    (n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError>);
 
 /// All eigenvalues `(re, im)` of the row-major upper Hessenberg `h` (taken; entries below the
 /// subdiagonal must be zero) by the Francis double-shift QR iteration of [`eigenvalues_hqr`].
@@ -147,9 +139,21 @@ pub(crate) fn hessenberg_eigenvalues(
     mut h: Vec<f64>,
 ) -> Result<Vec<(f64, f64)>, EigenError> {
     assert_eq!(h.len(), n * n, "matrix data does not match its size");
-    crate::kernel::dispatch!(Kernel::best(), qr_avx512, qr_avx2, hqr, (n, &mut h))
+    qr_with(Kernel::best(), n, &mut h)
 }
 
+/// [`hessenberg`] on `kernel`'s instruction set.
+fn reduce_with(kernel: Kernel, n: usize, a: &mut [f64]) {
+    crate::kernel::dispatch!(kernel, hessenberg_avx512, hessenberg_avx2, hessenberg, (n, a))
+}
+
+/// [`hqr`] on `kernel`'s instruction set.
+fn qr_with(kernel: Kernel, n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError> {
+    crate::kernel::dispatch!(kernel, qr_avx512, qr_avx2, hqr, (n, h))
+}
+
+crate::kernel::target_wrappers!(hessenberg_avx512, hessenberg_avx2 => hessenberg
+    (n: usize, a: &mut [f64]));
 crate::kernel::target_wrappers!(qr_avx512, qr_avx2 => hqr
     (n: usize, h: &mut [f64]) -> Result<Vec<(f64, f64)>, EigenError>);
 
