@@ -14,16 +14,25 @@ use purkinje_report::plot::{
 
 const SIZE: PlotSize = PlotSize::new(480, 320);
 
+/// An 8-bit RGB PNG's size and pixels, row-major.
+fn decode_rgb(png: &[u8]) -> (u32, u32, Vec<[u8; 3]>) {
+    let mut reader = png::Decoder::new(std::io::Cursor::new(png)).read_info().expect("PNG header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let info = reader.next_frame(&mut buf).expect("PNG decodes");
+    assert_eq!((info.color_type, info.bit_depth), (png::ColorType::Rgb, png::BitDepth::Eight));
+    let pixels = buf[..info.buffer_size()].chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+    (info.width, info.height, pixels)
+}
+
 /// The PNG starts with its signature, decodes, and has the asked size; the SVG is one `<svg>`
 /// element of the same size with some drawing in it.
 fn check_files(files: &PlotFiles, size: PlotSize) {
     let png = std::fs::read(&files.png).expect("png written");
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
-    let img = image::load_from_memory(&png).expect("PNG decodes");
-    assert_eq!((img.width(), img.height()), (size.width, size.height));
+    let (w, h, pixels) = decode_rgb(&png);
+    assert_eq!((w, h), (size.width, size.height));
     // not a blank canvas: some pixel is not white
-    let rgb = img.to_rgb8();
-    assert!(rgb.pixels().any(|p| p.0 != [255, 255, 255]), "something was drawn");
+    assert!(pixels.iter().any(|p| *p != [255, 255, 255]), "something was drawn");
     let svg = std::fs::read_to_string(&files.svg).expect("svg written");
     assert!(svg.trim_start().starts_with("<svg"), "SVG root element");
     assert!(svg.trim_end().ends_with("</svg>"));
@@ -235,11 +244,9 @@ mod trajectory {
             ..Default::default()
         };
         let files = plot::trajectory(&p, &dir.path().join("y"), size).expect("plot");
-        let img = image::open(&files.png).expect("decodes").to_rgb8();
+        let (w, h, pixels) = decode_rgb(&std::fs::read(&files.png).expect("png written"));
         let rows_with = |want: [u8; 3]| -> Vec<u32> {
-            (0..img.height())
-                .filter(|&y| (0..img.width()).any(|x| img.get_pixel(x, y).0 == want))
-                .collect()
+            (0..h).filter(|&y| (0..w).any(|x| pixels[(y * w + x) as usize] == want)).collect()
         };
         let blue = rows_with([31, 119, 180]);
         let orange = rows_with([255, 127, 14]);

@@ -14,14 +14,19 @@ use imageproc::distance_transform::Norm;
 use imageproc::region_labelling::{Connectivity, connected_components};
 use purkinje_core::Pixel;
 use purkinje_core::seed::rng;
+use purkinje_vision::RgbImage as Frame;
 use purkinje_vision::blur::{BlurScratch, GaussianKernel, blur_rgb};
 use purkinje_vision::hsv::HsvRange;
 use purkinje_vision::{BallView, Scene, SceneConfig, TrackerConfig, min_enclosing_circle};
 
-fn frame() -> RgbImage {
+/// The frame, and the same pixels as an `image` buffer for the baseline.
+fn frame() -> (Frame, RgbImage) {
     let scene = Scene::new(SceneConfig::default(), 1).expect("default scene");
     let view = BallView { pixel: Pixel::new(350.2, 210.7), radius_px: 23.0, depth_mm: 1500.0 };
-    scene.render(Some(&view), &mut rng(2)).rgb
+    let ours = scene.render(Some(&view), &mut rng(2)).rgb;
+    let theirs =
+        RgbImage::from_raw(ours.width(), ours.height(), ours.as_raw().to_vec()).expect("same size");
+    (ours, theirs)
 }
 
 /// The same tracker built from imageproc's parts.
@@ -68,20 +73,21 @@ fn imageproc_pipeline(img: &RgbImage, kernel: &[f32], range: &HsvRange) -> Optio
 }
 
 fn benches(c: &mut Criterion) {
-    let img = frame();
+    let (img, theirs_img) = frame();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let mut tracker = TrackerConfig::default().build().expect("default tracker");
     let ours = tracker.track(&img).expect("ball seen");
     let kernel = GaussianKernel::new(11, 2.0).expect("kernel");
     let kernel_f32 = kernel.to_f32();
     let range = HsvRange::default();
-    let theirs = imageproc_pipeline(&img, &kernel_f32, &range).expect("ball seen by the baseline");
+    let theirs =
+        imageproc_pipeline(&theirs_img, &kernel_f32, &range).expect("ball seen by the baseline");
     assert!(ours.centre.distance(&theirs.0) < 1.0, "pipelines disagree: {ours:?} vs {theirs:?}");
 
     let mut g = c.benchmark_group("track_640x480");
     g.bench_function("purkinje", |b| b.iter(|| tracker.track(black_box(&img))));
     g.bench_function("imageproc_pipeline", |b| {
-        b.iter(|| imageproc_pipeline(black_box(&img), &kernel_f32, &range))
+        b.iter(|| imageproc_pipeline(black_box(&theirs_img), &kernel_f32, &range))
     });
     g.finish();
 
@@ -92,10 +98,12 @@ fn benches(c: &mut Criterion) {
         b.iter(|| blur_rgb(black_box(img.as_raw()), &mut dst, w, h, &kernel, &mut scratch))
     });
     g.bench_function("imageproc_separable_f32", |b| {
-        b.iter(|| imageproc::filter::separable_filter_equal::<_, f32>(black_box(&img), &kernel_f32))
+        b.iter(|| {
+            imageproc::filter::separable_filter_equal::<_, f32>(black_box(&theirs_img), &kernel_f32)
+        })
     });
     g.bench_function("imageproc_gaussian_blur_f32", |b| {
-        b.iter(|| imageproc::filter::gaussian_blur_f32(black_box(&img), 2.0))
+        b.iter(|| imageproc::filter::gaussian_blur_f32(black_box(&theirs_img), 2.0))
     });
     g.finish();
 

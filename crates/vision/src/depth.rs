@@ -8,14 +8,12 @@
 //! jumps of the thesis's Figure 5); after `gate_reset_after` rejections in a row the next
 //! reading is accepted again, so a wrong first value cannot lock the reader out.
 
-use image::{ImageBuffer, Luma};
 use purkinje_core::Pixel;
 use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
 
-/// A 16-bit depth image in mm (0 = no measurement).
-pub type DepthImage = ImageBuffer<Luma<u16>, Vec<u16>>;
+pub use crate::image::DepthImage;
 
 /// How the valid values of the window are combined.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -91,7 +89,7 @@ pub fn read_window(
     for y in cy - half..=cy + half {
         for x in cx - half..=cx + half {
             if (0..w).contains(&x) && (0..h).contains(&y) {
-                let v = depth.get_pixel(x as u32, y as u32).0[0];
+                let v = depth.get_pixel(x as u32, y as u32);
                 if v != 0 {
                     values.push(v);
                 }
@@ -168,7 +166,7 @@ mod tests {
         let mut img = DepthImage::new(20, 20);
         for (dy, row) in patch.iter().enumerate() {
             for (dx, &v) in row.iter().enumerate() {
-                img.put_pixel(cx + dx as u32 - 2, cy + dy as u32 - 2, Luma([v]));
+                img.put_pixel(cx + dx as u32 - 2, cy + dy as u32 - 2, v);
             }
         }
         img
@@ -209,7 +207,7 @@ mod tests {
 
     #[test]
     fn window_clipped_at_the_border_counts_outside_as_missing() {
-        let img = DepthImage::from_pixel(4, 4, Luma([500]));
+        let img = DepthImage::from_pixel(4, 4, 500);
         let (v, share) = read_window(&img, Pixel::new(0.0, 0.0), 5, DepthMethod::Mean);
         assert_eq!(v, Some(500.0));
         assert!((share - 9.0 / 25.0).abs() < 1e-12);

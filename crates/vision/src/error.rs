@@ -76,7 +76,7 @@ pub enum VisionError {
         path: PathBuf,
         /// The decoder's error.
         #[source]
-        source: image::ImageError,
+        source: crate::image::DecodeError,
     },
     /// A depth image that is not single-channel 16-bit.
     #[error("depth image {path} must be a 16-bit grayscale PNG, found {found}")]
@@ -113,7 +113,7 @@ pub enum VisionError {
         path: PathBuf,
         /// The encoder's error.
         #[source]
-        source: image::ImageError,
+        source: png::EncodingError,
     },
     /// A table or other file could not be written.
     #[error(transparent)]

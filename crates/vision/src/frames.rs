@@ -5,42 +5,38 @@
 //! `NAME.depth.png` beside it (16-bit grayscale, mm, 0 = no measurement). A folder stands for
 //! its frames in file-name order (zero-padded names sort as numbers), depth files excluded.
 
-use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
-use image::{DynamicImage, ImageReader, Rgb, RgbImage};
 use serde::Serialize;
 
 use crate::depth::{DepthImage, DepthReader};
 use crate::error::VisionError;
+use crate::image::RgbImage;
 use crate::tracker::{Detection, Tracker};
 
 /// Suffix of a depth image beside its frame.
 pub const DEPTH_SUFFIX: &str = ".depth.png";
 
-fn decode(path: &Path) -> Result<DynamicImage, VisionError> {
-    let bytes = std::fs::read(path)
-        .map_err(|source| VisionError::Read { path: path.to_owned(), source })?;
-    ImageReader::new(Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|source| VisionError::Read { path: path.to_owned(), source })?
-        .decode()
-        .map_err(|source| VisionError::Decode { path: path.to_owned(), source })
+fn read(path: &Path) -> Result<Vec<u8>, VisionError> {
+    std::fs::read(path).map_err(|source| VisionError::Read { path: path.to_owned(), source })
 }
 
-/// Loads a colour frame (any PNG/JPEG, converted to 8-bit RGB).
+/// Loads a colour frame (any PNG/JPEG, converted to 8-bit RGB: [`RgbImage::decode`]).
 pub fn load_rgb(path: &Path) -> Result<RgbImage, VisionError> {
-    Ok(decode(path)?.to_rgb8())
+    RgbImage::decode(&read(path)?)
+        .map_err(|source| VisionError::Decode { path: path.to_owned(), source })
 }
 
 /// Loads a 16-bit grayscale depth PNG (mm).
 pub fn load_depth(path: &Path) -> Result<DepthImage, VisionError> {
-    match decode(path)? {
-        DynamicImage::ImageLuma16(img) => Ok(img),
-        other => Err(VisionError::DepthFormat {
+    let bytes = read(path)?;
+    match DepthImage::decode_png(&bytes) {
+        Ok(Some(img)) => Ok(img),
+        Ok(None) => Err(VisionError::DepthFormat {
             path: path.to_owned(),
-            found: format!("{:?}", other.color()),
+            found: crate::image::describe(&bytes),
         }),
+        Err(source) => Err(VisionError::Decode { path: path.to_owned(), source }),
     }
 }
 
@@ -190,7 +186,7 @@ pub fn annotate(frame: &RgbImage, detection: Option<&Detection>) -> RgbImage {
     let mut img = frame.clone();
     match detection {
         Some(d) => {
-            let green = Rgb([0, 255, 0]);
+            let green = [0, 255, 0];
             let c = (d.centre.x.round() as i32, d.centre.y.round() as i32);
             let r = d.radius_px.round() as i32;
             for dr in -1..=1 {
@@ -201,7 +197,7 @@ pub fn annotate(frame: &RgbImage, detection: Option<&Detection>) -> RgbImage {
             draw_line(&mut img, (x, y - 5), (x, y + 5), green);
         }
         None => {
-            let red = Rgb([255, 0, 0]);
+            let red = [255, 0, 0];
             draw_line(&mut img, (2, 2), (22, 22), red);
             draw_line(&mut img, (22, 2), (2, 22), red);
         }
@@ -210,7 +206,7 @@ pub fn annotate(frame: &RgbImage, detection: Option<&Detection>) -> RgbImage {
 }
 
 /// Sets pixel (x, y) when it lies inside the image.
-fn put(img: &mut RgbImage, x: i32, y: i32, colour: Rgb<u8>) {
+fn put(img: &mut RgbImage, x: i32, y: i32, colour: [u8; 3]) {
     if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
         img.put_pixel(x as u32, y as u32, colour);
     }
@@ -218,7 +214,7 @@ fn put(img: &mut RgbImage, x: i32, y: i32, colour: Rgb<u8>) {
 
 /// A one-pixel circle of radius `r` about `c` (the midpoint algorithm: the pixels nearest
 /// the circle, eight octants mirrored), clipped to the image.
-fn draw_circle(img: &mut RgbImage, c: (i32, i32), r: i32, colour: Rgb<u8>) {
+fn draw_circle(img: &mut RgbImage, c: (i32, i32), r: i32, colour: [u8; 3]) {
     let (mut x, mut y) = (r, 0);
     let mut err = 1 - r;
     while x >= y {
@@ -236,7 +232,7 @@ fn draw_circle(img: &mut RgbImage, c: (i32, i32), r: i32, colour: Rgb<u8>) {
 }
 
 /// A one-pixel line from `a` to `b`, both included (Bresenham), clipped to the image.
-fn draw_line(img: &mut RgbImage, a: (i32, i32), b: (i32, i32), colour: Rgb<u8>) {
+fn draw_line(img: &mut RgbImage, a: (i32, i32), b: (i32, i32), colour: [u8; 3]) {
     let (dx, dy) = ((b.0 - a.0).abs(), -(b.1 - a.1).abs());
     let (sx, sy) = ((b.0 - a.0).signum(), (b.1 - a.1).signum());
     let (mut x, mut y, mut err) = (a.0, a.1, dx + dy);
@@ -257,14 +253,20 @@ fn draw_line(img: &mut RgbImage, a: (i32, i32), b: (i32, i32), colour: Rgb<u8>) 
     }
 }
 
-/// Saves an RGB image (format from the extension: .png or .jpg).
+/// Saves an RGB image as a PNG, atomically (whatever the extension: PNG is lossless, and
+/// a JPEG's artefacts would move the ball's edge).
 pub fn save_rgb(path: &Path, img: &RgbImage) -> Result<(), VisionError> {
-    img.save(path).map_err(|source| VisionError::Write { path: path.to_owned(), source })
+    save(path, img.encode_png())
 }
 
-/// Saves a depth image as a 16-bit grayscale PNG.
+/// Saves a depth image as a 16-bit grayscale PNG, atomically.
 pub fn save_depth(path: &Path, img: &DepthImage) -> Result<(), VisionError> {
-    img.save(path).map_err(|source| VisionError::Write { path: path.to_owned(), source })
+    save(path, img.encode_png())
+}
+
+fn save(path: &Path, png: Result<Vec<u8>, png::EncodingError>) -> Result<(), VisionError> {
+    let png = png.map_err(|source| VisionError::Write { path: path.to_owned(), source })?;
+    Ok(purkinje_core::io::write_atomic(path, &png)?)
 }
 
 #[cfg(test)]
@@ -272,9 +274,10 @@ mod tests {
     use super::*;
 
     fn set_pixels(img: &RgbImage) -> Vec<(i32, i32)> {
-        img.enumerate_pixels()
-            .filter(|(_, _, p)| p.0 != [0, 0, 0])
-            .map(|(x, y, _)| (x as i32, y as i32))
+        let w = img.width() as usize;
+        (img.pixels().iter().enumerate())
+            .filter(|(_, p)| **p != [0, 0, 0])
+            .map(|(i, _)| ((i % w) as i32, (i / w) as i32))
             .collect()
     }
 
@@ -282,7 +285,7 @@ mod tests {
     fn circle_pixels_lie_on_the_circle_and_close_it() {
         for r in [0, 1, 2, 5, 12, 30] {
             let mut img = RgbImage::new(80, 80);
-            draw_circle(&mut img, (40, 40), r, Rgb([0, 255, 0]));
+            draw_circle(&mut img, (40, 40), r, [0, 255, 0]);
             let px = set_pixels(&img);
             for &(x, y) in &px {
                 let d = f64::from((x - 40).pow(2) + (y - 40).pow(2)).sqrt();
@@ -299,16 +302,16 @@ mod tests {
     #[test]
     fn lines_join_their_ends_and_clip_at_the_border() {
         let mut img = RgbImage::new(30, 30);
-        draw_line(&mut img, (2, 2), (22, 22), Rgb([255, 0, 0]));
+        draw_line(&mut img, (2, 2), (22, 22), [255, 0, 0]);
         let px = set_pixels(&img);
         assert_eq!(px.len(), 21);
         assert!(px.iter().all(|&(x, y)| x == y));
         let mut img = RgbImage::new(30, 30);
-        draw_line(&mut img, (-5, 10), (40, 10), Rgb([255, 0, 0]));
-        draw_circle(&mut img, (0, 0), 12, Rgb([255, 0, 0]));
+        draw_line(&mut img, (-5, 10), (40, 10), [255, 0, 0]);
+        draw_circle(&mut img, (0, 0), 12, [255, 0, 0]);
         assert!(set_pixels(&img).iter().any(|&(x, y)| (x, y) == (29, 10)));
         let mut img = RgbImage::new(30, 30);
-        draw_line(&mut img, (20, 3), (4, 9), Rgb([255, 0, 0]));
+        draw_line(&mut img, (20, 3), (4, 9), [255, 0, 0]);
         let px = set_pixels(&img);
         assert!(px.contains(&(20, 3)) && px.contains(&(4, 9)) && px.len() == 17);
     }

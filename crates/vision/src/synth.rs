@@ -17,7 +17,7 @@
 //! 1.5 m, the scale of the thesis's images (§4.5), so the 40 mm table-tennis ball is ≈ 23 px
 //! in radius there.
 
-use image::{Luma, Rgb, RgbImage};
+use crate::image::RgbImage;
 use purkinje_core::Pixel;
 use rand::{Rng, RngExt as _};
 use serde::{Deserialize, Serialize};
@@ -337,7 +337,7 @@ impl Scene {
         let mut out_depth = DepthImage::new(c.width, c.height);
         let ball_hole = (c.depth_holes_ball * 65_536.0) as u32;
         let bg_hole = (c.depth_holes_background * 65_536.0) as u32;
-        for (i, (px, d)) in rgb.pixels_mut().zip(out_depth.pixels_mut()).enumerate() {
+        for (i, (px, d)) in rgb.pixels_mut().iter_mut().zip(out_depth.pixels_mut()).enumerate() {
             let r64 = rng.next_u64();
             let bytes = r64.to_le_bytes();
             let mut out = [0u8; 3];
@@ -346,16 +346,16 @@ impl Scene {
                     self.colour_noise[usize::from(bytes[2 * ch]) + usize::from(bytes[2 * ch + 1])];
                 out[ch] = (colour[i][ch] + f64::from(n)).round().clamp(0.0, 255.0) as u8;
             }
-            *px = Rgb(out);
+            *px = out;
             let hole_draw = (r64 >> 48) as u32 & 0xFFFF;
             let hole = hole_draw < if on_ball[i] { ball_hole } else { bg_hole };
             let r2 = rng.next_u32().to_le_bytes();
             let dn = self.depth_noise[usize::from(r2[0]) + usize::from(r2[1])];
-            *d = Luma([if hole {
+            *d = if hole {
                 0
             } else {
                 (depth[i] + f64::from(dn)).round().clamp(1.0, 65_535.0) as u16
-            }]);
+            };
         }
         Frame { rgb, depth: out_depth }
     }
@@ -470,7 +470,7 @@ mod tests {
             for x in 305u32..=335 {
                 if (f64::from(x) - 320.0).hypot(f64::from(y) - 240.0) < 20.0 {
                     n += 1;
-                    let d = f.depth.get_pixel(x, y).0[0];
+                    let d = f.depth.get_pixel(x, y);
                     if d == 0 {
                         zeros += 1;
                     } else {

@@ -13,7 +13,7 @@
 //! [`Tracker`] it builds keeps its scratch buffers between frames, so tracking a stream
 //! allocates nothing after the first frame.
 
-use image::RgbImage;
+use crate::image::RgbImage;
 use purkinje_core::Pixel;
 use serde::{Deserialize, Serialize};
 
@@ -143,12 +143,11 @@ impl Tracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use image::Rgb;
 
     fn disk(w: u32, h: u32, cx: f64, cy: f64, r: f64, colour: [u8; 3]) -> RgbImage {
         RgbImage::from_fn(w, h, |x, y| {
             let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
-            if d <= r { Rgb(colour) } else { Rgb([90, 100, 110]) }
+            if d <= r { colour } else { [90, 100, 110] }
         })
     }
 

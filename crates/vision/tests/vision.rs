@@ -3,7 +3,6 @@
 
 use purkinje_core::Pixel;
 use purkinje_core::seed::rng;
-use purkinje_vision::image::{Luma, Rgb};
 use purkinje_vision::{
     BallView, DepthConfig, DepthImage, DepthMethod, Scene, SceneConfig, TrackerConfig,
 };
@@ -132,7 +131,7 @@ mod tracking {
         let mut frame = scene.render(None, &mut rng(5)).rgb;
         for y in 98..110 {
             for x in 198..210 {
-                frame.put_pixel(x, y, Rgb([235, 50, 15]));
+                frame.put_pixel(x, y, [235, 50, 15]);
             }
         }
         let mut tracker = TrackerConfig::default().build().unwrap();
@@ -147,7 +146,7 @@ mod tracking {
         let mut frame = scene.render(Some(&view), &mut rng(6)).rgb;
         for y in 98..110 {
             for x in 198..210 {
-                frame.put_pixel(x, y, Rgb([235, 50, 15]));
+                frame.put_pixel(x, y, [235, 50, 15]);
             }
         }
         let d = permissive.track(&frame).unwrap();
@@ -174,7 +173,7 @@ mod depth {
         let mut img = DepthImage::new(640, 480);
         for (dy, row) in patch.iter().enumerate() {
             for (dx, &v) in row.iter().enumerate() {
-                img.put_pixel(318 + dx as u32, 238 + dy as u32, Luma([v]));
+                img.put_pixel(318 + dx as u32, 238 + dy as u32, v);
             }
         }
         img
@@ -351,6 +350,41 @@ mod files {
         assert_eq!(csv.lines().count(), 4);
     }
 
+    /// JPEG frames (colour and grey, encoded by the `image` crate) decode to what `image`
+    /// decodes them to, and stay close to the frame that was encoded.
+    #[test]
+    fn jpeg_frames_decode_like_the_image_crate() {
+        use image::ImageEncoder as _;
+        let dir = tempfile::tempdir().unwrap();
+        let scene =
+            Scene::new(SceneConfig { width: 96, height: 64, ..SceneConfig::default() }, 4).unwrap();
+        let frame = scene.render(None, &mut rng(3)).rgb;
+        let grey: Vec<u8> = frame.pixels().iter().map(|p| p[1]).collect();
+        for (name, data, colour) in [
+            ("colour.jpg", frame.as_raw().to_vec(), image::ExtendedColorType::Rgb8),
+            ("grey.jpeg", grey, image::ExtendedColorType::L8),
+        ] {
+            let mut jpeg = Vec::new();
+            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 95)
+                .write_image(&data, 96, 64, colour)
+                .unwrap();
+            let path = dir.path().join(name);
+            std::fs::write(&path, &jpeg).unwrap();
+            let ours = load_rgb(&path).unwrap();
+            let theirs = image::load_from_memory(&jpeg).unwrap().to_rgb8();
+            assert_eq!(ours.dimensions(), (96, 64), "{name}");
+            assert_eq!(ours.as_raw(), theirs.as_raw(), "{name}: same pixels as image's decoder");
+            let channels = if colour == image::ExtendedColorType::L8 { 1 } else { 3 };
+            let err: f64 = (ours.as_raw().iter().step_by(3 / channels))
+                .zip(&data)
+                .map(|(&a, &b)| (f64::from(a) - f64::from(b)).abs())
+                .sum::<f64>()
+                / data.len() as f64;
+            assert!(err < 4.0, "{name}: mean abs error {err} against the encoded frame");
+        }
+        assert_eq!(collect_frames(&[dir.path().to_owned()]).unwrap().len(), 2);
+    }
+
     #[test]
     fn corrupt_and_truncated_files_name_the_file() {
         let dir = tempfile::tempdir().unwrap();
@@ -381,7 +415,7 @@ mod files {
         let mut frame = scene.render(None, &mut rng(2)).rgb;
         for y in 10..30 {
             for x in 10..30 {
-                frame.put_pixel(x, y, Rgb([255, 120, 10]));
+                frame.put_pixel(x, y, [255, 120, 10]);
             }
         }
         save_rgb(&good, &frame).unwrap();

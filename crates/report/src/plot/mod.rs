@@ -196,12 +196,20 @@ fn with_ext(base: &Path, ext: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The 8-bit RGB canvas as a PNG (adaptive filter, balanced compression).
 fn encode_png(rgb: &[u8], size: PlotSize, path: &Path) -> Result<Vec<u8>, PlotError> {
-    use image::ImageEncoder as _;
     let mut out = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut out)
-        .write_image(rgb, size.width, size.height, image::ExtendedColorType::Rgb8)
-        .map_err(|e| PlotError::Encode { path: path.to_path_buf(), message: e.to_string() })?;
+    let mut encoder = png::Encoder::new(&mut out, size.width, size.height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Balanced);
+    encoder.set_filter(png::Filter::Adaptive);
+    let encode = || -> Result<(), png::EncodingError> {
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(rgb)?;
+        writer.finish()
+    };
+    encode().map_err(|e| PlotError::Encode { path: path.to_path_buf(), message: e.to_string() })?;
     Ok(out)
 }
 
