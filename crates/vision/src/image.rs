@@ -12,7 +12,7 @@
 //! - depth maps only from single-channel 16-bit PNGs (mm; 0 = no measurement).
 //!
 //! Encoding ([`RgbImage::encode_png`], [`DepthImage::encode_png`]) writes PNG with the
-//! adaptive filter and balanced compression; a frame saved and loaded again is the same
+//! adaptive filter and fast compression; a frame saved and loaded again is the same
 //! frame, bit for bit.
 
 use std::io::Cursor;
@@ -267,7 +267,7 @@ impl DepthImage {
     }
 }
 
-/// Encodes samples (big-endian when 16-bit) as a PNG: adaptive filter, balanced compression.
+/// Encodes samples (big-endian when 16-bit) as a PNG: adaptive filter, fast compression.
 pub fn encode_png(
     width: u32,
     height: u32,
@@ -279,7 +279,7 @@ pub fn encode_png(
     let mut encoder = png::Encoder::new(&mut out, width, height);
     encoder.set_color(colour);
     encoder.set_depth(depth);
-    encoder.set_compression(png::Compression::Balanced);
+    encoder.set_compression(png::Compression::Fast);
     encoder.set_filter(png::Filter::Adaptive);
     let mut writer = encoder.write_header()?;
     writer.write_image_data(data)?;

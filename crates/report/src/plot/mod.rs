@@ -196,13 +196,13 @@ fn with_ext(base: &Path, ext: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// The 8-bit RGB canvas as a PNG (adaptive filter, balanced compression).
+/// The 8-bit RGB canvas as a PNG (adaptive filter, fast compression: the bytes `image` wrote).
 fn encode_png(rgb: &[u8], size: PlotSize, path: &Path) -> Result<Vec<u8>, PlotError> {
     let mut out = Vec::new();
     let mut encoder = png::Encoder::new(&mut out, size.width, size.height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_compression(png::Compression::Balanced);
+    encoder.set_compression(png::Compression::Fast);
     encoder.set_filter(png::Filter::Adaptive);
     let encode = || -> Result<(), png::EncodingError> {
         let mut writer = encoder.write_header()?;
