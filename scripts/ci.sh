@@ -36,8 +36,10 @@ step "clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 # the optional faer solver (purkinje-reservoir's `faer` feature, off by default), on the whole
 # workspace: with `-p purkinje-reservoir` alone, cargo unifies the dependencies' features
-# differently and checks (and below, builds) some 50 dependencies a second time
-cargo clippy --workspace --all-targets --features purkinje-reservoir/faer --locked -- -D warnings
+# differently and checks (and below, builds) some 50 dependencies a second time; with the
+# vision benchmark's imageproc baseline, which no build or test compiles
+cargo clippy --workspace --all-targets --locked \
+  --features purkinje-reservoir/faer,purkinje-vision/imageproc-baseline -- -D warnings
 step "unused dependencies (each crate's Cargo.toml lists what it uses)"
 # exits non-zero on any finding; a true false positive goes in that crate's
 # [package.metadata.cargo-machete] ignored = [...], with a comment saying why

@@ -1,7 +1,7 @@
 //! Tracking one 640 × 480 frame, by stage, against an imageproc-based pipeline.
 //!
-//! `cargo bench -p purkinje-vision --bench tracking`. The baseline (`imageproc_pipeline`) runs
-//! the same steps with imageproc's float separable filter (the same 11-tap kernel), its
+//! `cargo bench -p purkinje-vision --bench tracking --features imageproc-baseline`. The
+//! baseline (`imageproc_pipeline`) runs the same steps with imageproc's float separable filter (the same 11-tap kernel), its
 //! `erode`/`dilate` (L∞ norm, k = 2 = two 3 × 3 passes) and `connected_components`; the HSV
 //! filter and the enclosing circle are shared.
 

@@ -350,39 +350,40 @@ mod files {
         assert_eq!(csv.lines().count(), 4);
     }
 
-    /// JPEG frames (colour and grey, encoded by the `image` crate) decode to what `image`
-    /// decodes them to, and stay close to the frame that was encoded.
+    /// JPEG frames decode to the pixels the `image` crate decoded them to, stay close to the
+    /// frame that was encoded, and track. `tests/data/ball.jpg` and `ball-grey.jpg` (the green
+    /// channel) are a 96 × 64 synthetic scene (`SceneConfig` 96 × 64, seed 4; the ball at
+    /// (40, 30), radius 14 px; noise seed 3) encoded by `image` 0.25.10's JPEG encoder at
+    /// quality 90; each `.jpg.decoded.png` holds what `image` decoded it to.
     #[test]
     fn jpeg_frames_decode_like_the_image_crate() {
-        use image::ImageEncoder as _;
-        let dir = tempfile::tempdir().unwrap();
+        let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
         let scene =
             Scene::new(SceneConfig { width: 96, height: 64, ..SceneConfig::default() }, 4).unwrap();
-        let frame = scene.render(None, &mut rng(3)).rgb;
-        let grey: Vec<u8> = frame.pixels().iter().map(|p| p[1]).collect();
-        for (name, data, colour) in [
-            ("colour.jpg", frame.as_raw().to_vec(), image::ExtendedColorType::Rgb8),
-            ("grey.jpeg", grey, image::ExtendedColorType::L8),
-        ] {
-            let mut jpeg = Vec::new();
-            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 95)
-                .write_image(&data, 96, 64, colour)
-                .unwrap();
-            let path = dir.path().join(name);
-            std::fs::write(&path, &jpeg).unwrap();
-            let ours = load_rgb(&path).unwrap();
-            let theirs = image::load_from_memory(&jpeg).unwrap().to_rgb8();
+        let view = BallView { pixel: Pixel::new(40.0, 30.0), radius_px: 14.0, depth_mm: 1500.0 };
+        let frame = scene.render(Some(&view), &mut rng(3)).rgb;
+        for (name, channels) in [("ball.jpg", 3), ("ball-grey.jpg", 1)] {
+            let ours = load_rgb(&data.join(name)).unwrap();
+            let theirs = load_rgb(&data.join(format!("{name}.decoded.png"))).unwrap();
             assert_eq!(ours.dimensions(), (96, 64), "{name}");
-            assert_eq!(ours.as_raw(), theirs.as_raw(), "{name}: same pixels as image's decoder");
-            let channels = if colour == image::ExtendedColorType::L8 { 1 } else { 3 };
+            assert_eq!(ours, theirs, "{name}: the pixels image's decoder gave");
+            let encoded: Vec<u8> = if channels == 1 {
+                frame.pixels().iter().map(|p| p[1]).collect()
+            } else {
+                frame.as_raw().to_vec()
+            };
             let err: f64 = (ours.as_raw().iter().step_by(3 / channels))
-                .zip(&data)
+                .zip(&encoded)
                 .map(|(&a, &b)| (f64::from(a) - f64::from(b)).abs())
                 .sum::<f64>()
-                / data.len() as f64;
+                / encoded.len() as f64;
             assert!(err < 4.0, "{name}: mean abs error {err} against the encoded frame");
         }
-        assert_eq!(collect_frames(&[dir.path().to_owned()]).unwrap().len(), 2);
+        let mut tracker = TrackerConfig::default().build().unwrap();
+        let mut depth = DepthConfig::default().build().unwrap();
+        let row = track_file(&data.join("ball.jpg"), &mut tracker, &mut depth).unwrap().row;
+        let seen = Pixel::new(row.x.unwrap(), row.y.unwrap());
+        assert!(seen.distance(&Pixel::new(40.0, 30.0)) < 1.5, "{seen:?}");
     }
 
     #[test]
