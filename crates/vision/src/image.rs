@@ -180,6 +180,11 @@ impl RgbImage {
         self.pixels.as_flattened()
     }
 
+    /// The pixels as bytes, `r g b` row after row, without a copy.
+    pub fn into_raw(self) -> Vec<u8> {
+        self.pixels.into_flattened()
+    }
+
     /// Decodes a PNG or a JPEG (module docs) to 8-bit RGB.
     pub fn decode(bytes: &[u8]) -> Result<Self, DecodeError> {
         if bytes.starts_with(&PNG_SIGNATURE) {
@@ -302,6 +307,7 @@ mod tests {
         assert_eq!(back, img);
         assert_eq!(img.get_pixel(3, 2), [90, 100, 6]);
         assert_eq!(&img.as_raw()[..6], &[0, 0, 0, 30, 0, 0]);
+        assert_eq!(img.clone().into_raw(), img.as_raw());
     }
 
     #[test]
@@ -333,7 +339,7 @@ mod tests {
     fn garbage_and_truncated_files_are_errors_not_panics() {
         let err = RgbImage::decode(b"hello, world").unwrap_err();
         assert!(matches!(err, DecodeError::UnknownFormat(_)), "{err}");
-        assert!(err.to_string().contains("68, 65") || err.to_string().contains("68"), "{err}");
+        assert!(err.to_string().contains("[68, 65, 6c, 6c, 6f, 2c, 20, 77]"), "{err}");
         let png = test_frame().encode_png().unwrap();
         for cut in [9, 20, png.len() / 2, png.len() - 13] {
             assert!(RgbImage::decode(&png[..cut]).is_err(), "cut at {cut}");
