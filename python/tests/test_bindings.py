@@ -305,13 +305,19 @@ def test_ctrl_c_stops_an_experiment_after_the_step_in_progress(tmp_path, cache_d
         if e["step"] == 1:
             # Ctrl-C while step 1's callback runs; sleeping releases the GIL, so the main thread's
             # poll (every 50 ms) takes the KeyboardInterrupt before the run can start step 2.
-            # (A timer thread here was flaky: on a loaded 2-core machine it fired 10 steps late.)
+            # (A timer thread here was flaky: on a loaded 2-core machine it fired 10 steps late.
+            # One second of sleep once missed it in CI, 20 Dec 2026: five seconds, in slices.)
             _thread.interrupt_main()
-            time.sleep(1.0)
+            for _ in range(100):
+                time.sleep(0.05)
 
-    with pytest.raises(KeyboardInterrupt):
+    try:
         purkinje.experiment(purkinje.config(cfg), out=tmp_path / "r", cache=cache_dir,
                             on_step=on_step)
+    except KeyboardInterrupt:
+        pass
+    else:
+        pytest.fail(f"no KeyboardInterrupt; steps seen: {steps}")
     assert steps == [0, 1]
     state = tmp_path / "r" / "runs" / "recommended" / "run-0" / "state.json"
     assert state.is_file()  # saved: resume=True continues
