@@ -294,6 +294,7 @@ def test_two_processes_building_one_cached_reservoir(tmp_path):
 
 def test_ctrl_c_stops_an_experiment_after_the_step_in_progress(tmp_path, cache_dir):
     import _thread
+    import signal
     import time
 
     cfg = small_config(steps=30)
@@ -305,12 +306,14 @@ def test_ctrl_c_stops_an_experiment_after_the_step_in_progress(tmp_path, cache_d
         if e["step"] == 1:
             # Ctrl-C while step 1's callback runs; sleeping releases the GIL, so the main thread's
             # poll (every 50 ms) takes the KeyboardInterrupt before the run can start step 2.
-            # (A timer thread here was flaky: on a loaded 2-core machine it fired 10 steps late.
-            # One second of sleep once missed it in CI, 20 Dec 2026: five seconds, in slices.)
+            # (A timer thread here was flaky: on a loaded 2-core machine it fired 10 steps late.)
             _thread.interrupt_main()
-            for _ in range(100):
-                time.sleep(0.05)
+            time.sleep(1.0)
 
+    # interrupt_main does nothing while SIGINT is ignored, as it is in a process started in the
+    # background by a shell without job control (`cmd &` in a script: found in CI, 20 Dec
+    # 2026); Python's own handler is what a user's Ctrl-C reaches
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         purkinje.experiment(purkinje.config(cfg), out=tmp_path / "r", cache=cache_dir,
                             on_step=on_step)
@@ -318,6 +321,8 @@ def test_ctrl_c_stops_an_experiment_after_the_step_in_progress(tmp_path, cache_d
         pass
     else:
         pytest.fail(f"no KeyboardInterrupt; steps seen: {steps}")
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert steps == [0, 1]
     state = tmp_path / "r" / "runs" / "recommended" / "run-0" / "state.json"
     assert state.is_file()  # saved: resume=True continues
