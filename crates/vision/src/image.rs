@@ -125,8 +125,9 @@ pub(crate) fn describe(bytes: &[u8]) -> String {
     if bytes.starts_with(&JPEG_SIGNATURE) {
         return "a JPEG".to_owned();
     }
-    match decode_png(bytes, png::Transformations::IDENTITY) {
-        Ok(p) => format!("a {}-bit {:?} PNG", p.bits, p.colour),
+    // the header says it: no need to decode the pixels again
+    match png::Decoder::new(Cursor::new(bytes)).read_info() {
+        Ok(r) => format!("a {}-bit {:?} PNG", r.info().bit_depth as u8, r.info().color_type),
         Err(e) => format!("an undecodable file ({e})"),
     }
 }
@@ -149,21 +150,14 @@ fn decode_png(bytes: &[u8], transform: png::Transformations) -> Result<PngData, 
         .ok_or_else(|| DecodeError::Layout("PNG too large for this machine".to_owned()))?;
     let mut data = vec![0; size];
     let info = reader.next_frame(&mut data)?;
-    let bits = match info.bit_depth {
-        png::BitDepth::One => 1,
-        png::BitDepth::Two => 2,
-        png::BitDepth::Four => 4,
-        png::BitDepth::Eight => 8,
-        png::BitDepth::Sixteen => 16,
-    };
+    let bits = info.bit_depth as u8; // the variants' values are the bit counts
     // Rows packed back to back (line_size is width · bytes per pixel once expanded).
     data.truncate(info.buffer_size());
     Ok(PngData { width: info.width, height: info.height, colour: info.color_type, bits, data })
 }
 
 /// Samples of `channels` per pixel → RGB (grey copied, alpha dropped).
-fn to_rgb(width: u32, height: u32, channels: usize, samples: impl Iterator<Item = u8>) -> RgbImage {
-    let samples: Vec<u8> = samples.collect();
+fn to_rgb(width: u32, height: u32, channels: usize, samples: &[u8]) -> RgbImage {
     let pixels = samples
         .chunks_exact(channels)
         .map(|p| match channels {
@@ -194,15 +188,13 @@ impl RgbImage {
             if !(1..=4).contains(&channels) || !matches!(p.bits, 8 | 16) {
                 return Err(DecodeError::Layout(format!("{}-bit {:?} PNG", p.bits, p.colour)));
             }
-            return Ok(if p.bits == 16 {
-                let samples = p.data.chunks_exact(2).map(|b| {
-                    let v = u32::from(u16::from_be_bytes([b[0], b[1]]));
-                    ((v + 128) / 257) as u8
-                });
-                to_rgb(w, h, channels, samples)
-            } else {
-                to_rgb(w, h, channels, p.data.into_iter())
-            });
+            if p.bits == 16 {
+                let samples: Vec<u8> = (p.data.chunks_exact(2))
+                    .map(|b| ((u32::from(u16::from_be_bytes([b[0], b[1]])) + 128) / 257) as u8)
+                    .collect();
+                return Ok(to_rgb(w, h, channels, &samples));
+            }
+            return Ok(to_rgb(w, h, channels, &p.data));
         }
         if bytes.starts_with(&JPEG_SIGNATURE) {
             return decode_jpeg(bytes);
@@ -241,7 +233,7 @@ fn decode_jpeg(bytes: &[u8]) -> Result<RgbImage, DecodeError> {
     if data.len() != w * h * channels {
         return Err(DecodeError::Layout(format!("JPEG ({} bytes for {w} x {h})", data.len())));
     }
-    Ok(to_rgb(w as u32, h as u32, channels, data.into_iter()))
+    Ok(to_rgb(w as u32, h as u32, channels, &data))
 }
 
 impl DepthImage {
