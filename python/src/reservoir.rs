@@ -131,7 +131,8 @@ impl PyEsnEnsemble {
 /// `kind = "rebasics"` (the thesis's Simple-ESN flavour; options: the fields of
 /// `RebasicsConfig`: modules=800, neurons=100, leak=0.5, spectral_radius=1.2, connectivity=1.0,
 /// pulse_amplitude=5.0, pulse_steps=26, discard_steps=108, used_steps=600, min_std=0.05,
-/// max_attempts=10000, settle_tolerance=1e-9) or `kind = "rebasics-kawai"` (Kawai et al.
+/// max_attempts=10000, settle_tolerance=1e-9, early_reject=True, screen_radius=True; the last
+/// two are shortcuts that change no decision) or `kind = "rebasics-kawai"` (Kawai et al.
 /// 2023's rate model; options: modules, neurons, tau_ms, dt_ms, connectivity, gain, input_std,
 /// pulse_amplitude, pulse_steps, discard_samples, used_samples, min_peak_to_peak,
 /// max_attempts). An unknown option is a ValueError naming it. `cache` (a folder): built

@@ -233,6 +233,14 @@ pub struct RebasicsConfig {
     /// candidates always run to the end, so an accepted module's readout is the full
     /// simulation's, bit for bit. Off = simulate every candidate to the end.
     pub early_reject: bool,
+    /// Screening (default on; acts only with `early_reject`): each candidate is first run
+    /// with W rescaled by an Arnoldi estimate of ρ(W) ([`crate::krylov::Criteria::screen`]:
+    /// relative residual 3e-4, about a quarter of the exact solve's time for N = 100) and
+    /// rejected when that run is rejected early; every other candidate is run again on the
+    /// exact ρ(W), so accepted modules are the exact procedure's, bit for bit (see
+    /// [`crate::rebasics`], "Screening", for how it was checked). Off = solve ρ(W) exactly
+    /// for every candidate.
+    pub screen_radius: bool,
 }
 
 impl Default for RebasicsConfig {
@@ -251,6 +259,7 @@ impl Default for RebasicsConfig {
             max_attempts: 10_000,
             settle_tolerance: 1e-9,
             early_reject: true,
+            screen_radius: true,
         }
     }
 }

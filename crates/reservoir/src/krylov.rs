@@ -42,16 +42,45 @@
 use crate::eigen::{self, EigenError};
 use crate::kernel::Panels;
 
-/// First step count at which convergence is checked.
+/// First step count at which convergence is checked ([`EXACT`]).
 pub const CHECK_FROM: usize = 150;
 /// Steps between checks.
 pub const CHECK_EVERY: usize = 10;
 /// Most Arnoldi steps before giving up.
 pub const MAX_STEPS: usize = 400;
-/// Largest relative residual `|h_{m+1,m}| |y_m| / |θ|` accepted.
+/// Largest relative residual `|h_{m+1,m}| |y_m| / |θ|` accepted ([`EXACT`]).
 pub const RESIDUAL_TOL: f64 = 1e-14;
-/// Largest relative change of the largest |θ| between two checks accepted.
+/// Largest relative change of the largest |θ| between two checks accepted ([`EXACT`]).
 pub const AGREE_TOL: f64 = 1e-13;
+
+/// When Arnoldi stops: the first check and the tolerances of the module docs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Criteria {
+    /// First step count at which convergence is checked.
+    pub check_from: usize,
+    /// Largest relative residual `|h_{m+1,m}| |y_m| / |θ|` accepted.
+    pub residual_tol: f64,
+    /// Largest relative change of the followed |θ| between two checks accepted.
+    pub agree_tol: f64,
+}
+
+/// ρ to about 1e-14 relative, for the dense solve's place ([`arnoldi_radius`]).
+pub const EXACT: Criteria =
+    Criteria { check_from: CHECK_FROM, residual_tol: RESIDUAL_TOL, agree_tol: AGREE_TOL };
+
+impl Criteria {
+    /// An estimate of ρ for reBASICS's screening ([`crate::rebasics`]): relative residual
+    /// and agreement 3e-4, checked from 0.55 n steps on (at most [`CHECK_FROM`]). For uniform
+    /// random 100 × 100 matrices that is one or two dense solves of H at 55–60 steps, about a
+    /// quarter of the dense solve of the matrix, and within 8e-5 of ρ (1000 matrices).
+    pub fn screen(n: usize) -> Self {
+        Self {
+            check_from: (n * 11 / 20).clamp(20, CHECK_FROM),
+            residual_tol: 3e-4,
+            agree_tol: 3e-4,
+        }
+    }
+}
 /// Largest relative difference between the followed Ritz value's modulus and the dense
 /// solve's largest one for the two to count as the same eigenvalue.
 pub const SAME_TOL: f64 = 1e-10;
@@ -83,11 +112,20 @@ pub fn arnoldi_radius(n: usize, a: &[f64]) -> Result<Option<KrylovRadius>, Eigen
 /// [`arnoldi_radius`] of a matrix in row panels (its products on [`crate::kernel`]; the same
 /// bits as the row-major product, each `(A x)_i` summed over j ascending from 0).
 pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, EigenError> {
+    arnoldi_radius_with(a, &EXACT)
+}
+
+/// [`arnoldi_radius_panels`] to the given criteria ([`EXACT`] or [`Criteria::screen`]).
+pub fn arnoldi_radius_with(
+    a: &Panels<f64>,
+    criteria: &Criteria,
+) -> Result<Option<KrylovRadius>, EigenError> {
     let n = a.size();
     let max_steps = MAX_STEPS.min(n.saturating_sub(1));
-    if max_steps < CHECK_FROM {
+    if max_steps < criteria.check_from {
         return Ok(None);
     }
+    let agree = |a: C, b: C| (modulus(a) - modulus(b)).abs() <= criteria.agree_tol * modulus(a);
     // V row by row (v_j = v[j*n..(j+1)*n]); H (max_steps + 1) × max_steps row-major.
     let mut v = vec![0.0; (max_steps + 1) * n];
     let hc = max_steps;
@@ -101,7 +139,7 @@ pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, Ei
     let mut coef = vec![0.0; max_steps + 1];
     // The Ritz value followed from check to check, and the step of the next check.
     let mut followed: Option<Followed> = None;
-    let mut next_check = CHECK_FROM;
+    let mut next_check = criteria.check_from;
     let mut dense_solves = 0;
     for j in 0..max_steps {
         w.fill(0.0);
@@ -151,7 +189,7 @@ pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, Ei
             dense_solves += 1;
             let before = m - CHECK_EVERY;
             let earlier = rayleigh_refine(before, &leading_block(&h, hc, before), theta);
-            if residual <= RESIDUAL_TOL && earlier.is_some_and(|e| agree(e.theta, theta)) {
+            if residual <= criteria.residual_tol && earlier.is_some_and(|e| agree(e.theta, theta)) {
                 return Ok(Some(KrylovRadius {
                     radius: modulus(theta),
                     steps: m,
@@ -171,15 +209,22 @@ pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, Ei
             continue;
         };
         let residual = beta * now.y_last / modulus(now.theta);
-        if !(residual <= RESIDUAL_TOL && agree(now.theta, last.theta)) {
-            next_check = predicted_check(last.m, last.residual, m, residual, max_steps);
+        if !(residual <= criteria.residual_tol && agree(now.theta, last.theta)) {
+            next_check = predicted_check(
+                last.m,
+                last.residual,
+                m,
+                residual,
+                max_steps,
+                criteria.residual_tol,
+            );
             followed = Some(Followed { theta: now.theta, m, residual });
             continue;
         }
         let Some((theta, residual)) = dense_ritz(m, &hm, beta)? else { return Ok(None) };
         dense_solves += 1;
         let same = (modulus(theta) - modulus(now.theta)).abs() <= SAME_TOL * modulus(theta);
-        if same && residual <= RESIDUAL_TOL {
+        if same && residual <= criteria.residual_tol {
             return Ok(Some(KrylovRadius {
                 radius: modulus(theta),
                 steps: m,
@@ -200,11 +245,6 @@ type C = (f64, f64);
 
 fn modulus(z: C) -> f64 {
     z.0.hypot(z.1)
-}
-
-/// Whether two Ritz values' moduli agree to [`AGREE_TOL`].
-fn agree(a: C, b: C) -> bool {
-    (modulus(a) - modulus(b)).abs() <= AGREE_TOL * modulus(a)
 }
 
 /// The leading `m × m` block of the `(max_steps + 1) × hc` row-major H: `H_m`.
@@ -232,14 +272,14 @@ struct Followed {
 
 /// The step of the next check after checks at steps `m0` and `m1` found the followed Ritz
 /// value's relative residual `r0` and `r1`: [`CHECK_EVERY`] steps before the step at which the
-/// residual, falling geometrically at the rate between the two, reaches [`RESIDUAL_TOL`] (so
+/// residual, falling geometrically at the rate between the two, reaches `tol` (so
 /// that the check there has an agreeing one before it), at least `m1 + CHECK_EVERY` and at
 /// most `m1 + MAX_JUMP` and `max_steps` (convergence speeds up as the Krylov space grows, so
 /// the prediction errs late).
-fn predicted_check(m0: usize, r0: f64, m1: usize, r1: f64, max_steps: usize) -> usize {
+fn predicted_check(m0: usize, r0: f64, m1: usize, r1: f64, max_steps: usize, tol: f64) -> usize {
     let soonest = m1 + CHECK_EVERY;
     let per_step = (r1 / r0).ln() / (m1 - m0) as f64;
-    let to_go = (RESIDUAL_TOL / r1).ln() / per_step; // steps until the tolerance
+    let to_go = (tol / r1).ln() / per_step; // steps until the tolerance
     let at = if per_step < 0.0 && to_go.is_finite() {
         soonest.max(m1 + (to_go.ceil() as usize).saturating_sub(CHECK_EVERY))
     } else {
@@ -464,6 +504,24 @@ mod tests {
             }
         }
         a
+    }
+
+    #[test]
+    fn the_screening_estimate_is_near_the_radius_and_cheap() {
+        // reBASICS's candidates: uniform dense 100 x 100 (the check in BENCHMARKS.md found
+        // a few in 10,000 beyond 1e-3, none among these).
+        let (mut worst, mut steps) = (0.0f64, 0);
+        for seed in 0..20 {
+            let a = random(100, 100 + seed, 1.0);
+            let exact = eigen::spectral_radius(100, &a).unwrap();
+            let p = Panels::from_rows(100, &a, |v| v);
+            let k = arnoldi_radius_with(&p, &Criteria::screen(100)).unwrap().expect("estimate");
+            assert!(k.residual <= 3e-4, "seed {seed}: residual {}", k.residual);
+            worst = worst.max((k.radius / exact - 1.0).abs());
+            steps = steps.max(k.steps);
+        }
+        assert!(worst <= 1e-3, "worst relative error {worst}");
+        assert!(steps <= 80, "took {steps} steps");
     }
 
     #[test]

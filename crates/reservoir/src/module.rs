@@ -20,6 +20,7 @@ use crate::activation::leaky_tanh;
 use crate::eigen;
 use crate::error::ReservoirError;
 use crate::kernel::Panels;
+use crate::krylov::{Criteria, arnoldi_radius_with};
 
 /// A built module: weights rescaled, readout chosen.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,10 +79,8 @@ impl EsnModule {
         leak: f64,
         known_raw_radius: Option<f64>,
     ) -> Result<Self, ReservoirError> {
-        let w_in = draw_input(rng, neurons, inputs);
-        let w = draw_recurrent(rng, neurons, connectivity);
-        let readout = rng.random_range(0..neurons);
-        Self::assemble(w_in, &w, readout, known_raw_radius, inputs, spectral_radius, leak)
+        let d = Drawn::draw(rng, neurons, inputs, connectivity);
+        Self::assemble(d.w_in, &d.w, d.readout, known_raw_radius, inputs, spectral_radius, leak)
     }
 
     /// Draws `W`, its mask (p < 1) and the readout unit from `recurrent`, then `W_in` from
@@ -117,16 +116,29 @@ impl EsnModule {
         leak: f64,
     ) -> Result<Self, ReservoirError> {
         let n = w_in.len() / (1 + inputs);
-        let mut panels = Panels::from_rows(n, w, |v| v);
+        let panels = Panels::from_rows(n, w, |v| v);
         let raw_radius = match known_raw_radius {
             Some(r) => r,
             None => eigen::spectral_radius_of(n, w, Some(&panels))?,
         };
+        Ok(Self::rescaled(w_in, panels, readout, raw_radius, inputs, spectral_radius, leak))
+    }
+
+    /// The module whose W (in `panels`, as drawn) is rescaled by `g / raw_radius`.
+    fn rescaled(
+        w_in: Vec<f64>,
+        mut panels: Panels<f64>,
+        readout: usize,
+        raw_radius: f64,
+        inputs: usize,
+        spectral_radius: f64,
+        leak: f64,
+    ) -> Self {
         // A nilpotent draw (ρ = 0, only possible when sparse) cannot be rescaled: keep it.
         let scale = if raw_radius > 0.0 { spectral_radius / raw_radius } else { 1.0 };
         panels.scale(scale);
-        let w = panels;
-        Ok(Self { neurons: n, inputs, leak, w, w_in, readout, raw_radius, single: None })
+        let neurons = panels.size();
+        Self { neurons, inputs, leak, w: panels, w_in, readout, raw_radius, single: None }
     }
 
     /// One step of eq. 2.1: `next = (1−α) x + α tanh(W_in [1; u] + W x)`.
@@ -223,6 +235,66 @@ fn draw_input(rng: &mut impl rand::Rng, neurons: usize, inputs: usize) -> Vec<f6
 }
 
 /// `W`: N × N row-major, U(−0.5, 0.5); when p < 1, then one uniform per entry (kept when < p).
+/// A module's weights as drawn ([`EsnModule::draw`]'s order), before W is rescaled: reBASICS's
+/// screening ([`crate::rebasics`]) rescales the same draw by an estimate of ρ(W) first and,
+/// when that does not decide, by the exact ρ(W).
+#[derive(Debug, Clone)]
+pub(crate) struct Drawn {
+    pub(crate) w_in: Vec<f64>,
+    pub(crate) w: Vec<f64>,
+    pub(crate) readout: usize,
+    pub(crate) inputs: usize,
+}
+
+impl Drawn {
+    /// Draws `W_in`, `W` (and its mask) and the readout unit, in that order.
+    pub(crate) fn draw(
+        rng: &mut impl rand::Rng,
+        neurons: usize,
+        inputs: usize,
+        connectivity: f64,
+    ) -> Self {
+        let w_in = draw_input(rng, neurons, inputs);
+        let w = draw_recurrent(rng, neurons, connectivity);
+        let readout = rng.random_range(0..neurons);
+        Self { w_in, w, readout, inputs }
+    }
+
+    /// The module rescaled by the exact ρ(W): [`EsnModule::draw`]'s, bit for bit.
+    pub(crate) fn module(
+        &self,
+        spectral_radius: f64,
+        leak: f64,
+    ) -> Result<EsnModule, ReservoirError> {
+        let (w_in, w) = (self.w_in.clone(), &self.w);
+        EsnModule::assemble(w_in, w, self.readout, None, self.inputs, spectral_radius, leak)
+    }
+
+    /// The module rescaled by Arnoldi's estimate of ρ(W) to [`Criteria::screen`]'s
+    /// tolerances (its `raw_radius` the estimate), or `None` when Arnoldi did not converge.
+    pub(crate) fn screened(
+        &self,
+        spectral_radius: f64,
+        leak: f64,
+    ) -> Result<Option<EsnModule>, ReservoirError> {
+        let n = self.w_in.len() / (1 + self.inputs);
+        let panels = Panels::from_rows(n, &self.w, |v| v);
+        let Some(k) = arnoldi_radius_with(&panels, &Criteria::screen(n))? else {
+            return Ok(None);
+        };
+        let (w_in, readout, inputs) = (self.w_in.clone(), self.readout, self.inputs);
+        Ok(Some(EsnModule::rescaled(
+            w_in,
+            panels,
+            readout,
+            k.radius,
+            inputs,
+            spectral_radius,
+            leak,
+        )))
+    }
+}
+
 fn draw_recurrent(rng: &mut impl rand::Rng, neurons: usize, connectivity: f64) -> Vec<f64> {
     let mut w: Vec<f64> = (0..neurons * neurons).map(|_| rng.random::<f64>() - 0.5).collect();
     if connectivity < 1.0 {

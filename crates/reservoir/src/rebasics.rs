@@ -44,6 +44,28 @@
 //! and on the candidates recorded in BENCHMARKS.md (issue 12; the same decision for every
 //! one). Accepted candidates always run to the end, so accepted modules — and the features —
 //! are the full simulation's bit for bit.
+//!
+//! ## Screening (thesis flavour)
+//!
+//! With early rejection, ρ(W) (the exact dense solve, [`crate::eigen`]) is most of what a
+//! rejected candidate costs. So each candidate is first rescaled by an estimate of ρ(W):
+//! Arnoldi ([`crate::krylov`], [`crate::krylov::Criteria::screen`]: the largest Ritz value's
+//! relative residual and its change between two checks at most 3·10⁻⁴, from 55 steps on for
+//! N = 100). If that run is rejected early (the rule above, on the estimate's trajectory),
+//! the candidate is rejected; otherwise ρ(W) is solved exactly and the candidate run again
+//! from the same draw ([`RebasicsConfig::screen_radius`], on by default). Only rejections
+//! are ever decided on the estimate: every accepted module, and every candidate that
+//! settles or runs to the end, is the exact procedure's, bit for bit.
+//!
+//! A rejection on the estimate could differ from the exact procedure's decision, so it was
+//! checked the way the issue asks, on ≥ 10,000 sampled candidates (`examples/rebasics_check.rs`,
+//! BENCHMARKS.md, issue 12): the full simulation on the exact ρ, early rejection on the exact
+//! ρ, and the screened run gave the same decision for every one of 22,000 candidates (master
+//! seeds 12 and 7), and every accepted readout bit for bit. The estimate was within 10⁻³ of
+//! ρ for all but 1 of the 12,000 (that one 1.2 % low, where an outer eigenvalue had not yet
+//! been found; a low estimate scales W up, which makes the run livelier, not quieter; the
+//! highest was 1.5·10⁻⁴ high). A rejected run is far below the cut-off: perturbing ρ by 10⁻⁴
+//! flipped no early rejection of 5000, by 10⁻² two. A unit test repeats a sample of the check.
 
 use std::path::{Path, PathBuf};
 
@@ -57,7 +79,7 @@ use sha2::Digest as _;
 
 use crate::config::{KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig};
 use crate::error::ReservoirError;
-use crate::module::EsnModule;
+use crate::module::{Drawn, EsnModule};
 
 /// Bumped whenever the cached bytes or the semantics behind them change (3: tanh is
 /// [`crate::activation::tanh`], issue 12, so the pulse responses' last bits change).
@@ -153,6 +175,10 @@ pub struct Candidate {
     pub rejected_at: Option<usize>,
     /// Whether it passes the threshold.
     pub accepted: bool,
+    /// Whether the decision was taken on the screening estimate of ρ(W)
+    /// ([`RebasicsConfig::screen_radius`]: an early rejection of the candidate rescaled by
+    /// Arnoldi's estimate); `false` when the candidate ran on the exact ρ(W).
+    pub screened: bool,
 }
 
 /// Population standard deviation (numpy's `std`, ddof = 0).
@@ -190,12 +216,26 @@ pub const EARLY_REJECT_MAX_CHANGE: f64 = 1e-2;
 ///   `EARLY_REJECT_MARGIN · min_std`, the candidate is rejected without simulating the rest;
 ///   then `output` holds only the window's steps simulated so far, `measure` is the upper
 ///   bound on the std and `rejected_at` the step of the decision.
+///
+/// With [`RebasicsConfig::screen_radius`] (and early rejection) the candidate is first run
+/// rescaled by Arnoldi's estimate of ρ(W) (module docs, "Screening"); only when that run is
+/// not rejected early is ρ(W) solved exactly and the candidate run again, so every accepted
+/// candidate is the exact procedure's, bit for bit.
 pub fn thesis_candidate(
     cfg: &RebasicsConfig,
     r: &mut impl rand::Rng,
 ) -> Result<Candidate, ReservoirError> {
-    let m = EsnModule::draw(r, cfg.neurons, 1, cfg.connectivity, cfg.spectral_radius, cfg.leak)?;
-    Ok(run_thesis_candidate(cfg, &m))
+    let drawn = Drawn::draw(r, cfg.neurons, 1, cfg.connectivity);
+    if cfg.screen_radius
+        && cfg.early_reject
+        && let Some(estimate) = drawn.screened(cfg.spectral_radius, cfg.leak)?
+    {
+        let c = run_thesis_candidate(cfg, &estimate);
+        if c.rejected_at.is_some() {
+            return Ok(Candidate { screened: true, ..c });
+        }
+    }
+    Ok(run_thesis_candidate(cfg, &drawn.module(cfg.spectral_radius, cfg.leak)?))
 }
 
 /// Runs a drawn thesis candidate (see [`thesis_candidate`]).
@@ -254,6 +294,7 @@ pub fn run_thesis_candidate(cfg: &RebasicsConfig, m: &EsnModule) -> Candidate {
                     settled_at: None,
                     rejected_at: Some(t),
                     accepted: false,
+                    screened: false,
                 };
             }
         }
@@ -262,7 +303,8 @@ pub fn run_thesis_candidate(cfg: &RebasicsConfig, m: &EsnModule) -> Candidate {
     }
     debug_assert_eq!(output.len(), cfg.used_steps);
     let measure = std_dev(&output);
-    Candidate { output, measure, settled_at, rejected_at: None, accepted: measure >= cfg.min_std }
+    let accepted = measure >= cfg.min_std;
+    Candidate { output, measure, settled_at, rejected_at: None, accepted, screened: false }
 }
 
 /// The early-rejection test after step `t` (module docs): `Some(upper bound on the window's
@@ -363,6 +405,7 @@ pub fn kawai_candidate(
         settled_at: None,
         rejected_at: None,
         accepted: measure > cfg.min_peak_to_peak,
+        screened: false,
     })
 }
 
@@ -594,7 +637,7 @@ mod tests {
     fn early_rejection_changes_no_decision_and_no_accepted_output() {
         // A small sample of the >= 10,000-candidate check in BENCHMARKS.md (issue 12): the
         // same decision as the full run, and accepted candidates' readouts bit for bit.
-        let fast_cfg = RebasicsConfig { modules: 1, ..Default::default() };
+        let fast_cfg = RebasicsConfig { modules: 1, screen_radius: false, ..Default::default() };
         let full_cfg = RebasicsConfig { early_reject: false, ..fast_cfg.clone() };
         let (mut early, mut accepted) = (0, 0);
         for a in 0..240 {
@@ -618,6 +661,42 @@ mod tests {
         }
         assert!(early > 150, "early rejection fired for only {early} of 240");
         assert!(accepted > 0, "no accepted candidate in the sample");
+    }
+
+    #[test]
+    fn screening_changes_no_decision_and_no_accepted_output() {
+        // A small sample of the >= 10,000-candidate check in BENCHMARKS.md (issue 12):
+        // screened on Arnoldi's estimate of ρ, the same decision as on the exact ρ; accepted
+        // candidates' readouts bit for bit; only early rejections are screened.
+        let exact_cfg = RebasicsConfig { modules: 1, screen_radius: false, ..Default::default() };
+        let screen_cfg = RebasicsConfig { screen_radius: true, ..exact_cfg.clone() };
+        let (mut screened, mut accepted) = (0, 0);
+        for a in 0..240 {
+            let s = candidate_seed(33, "rebasics", (a % 4) as usize, a);
+            let exact = thesis_candidate(&exact_cfg, &mut rng(s)).unwrap();
+            let fast = thesis_candidate(&screen_cfg, &mut rng(s)).unwrap();
+            assert_eq!(fast.accepted, exact.accepted, "attempt {a}");
+            assert!(!exact.screened, "attempt {a}: screened with screening off");
+            if fast.screened {
+                screened += 1;
+                assert!(fast.rejected_at.is_some() && !fast.accepted, "attempt {a}");
+            } else {
+                assert_eq!(fast, exact, "attempt {a}: not screened, so the exact run");
+            }
+            accepted += usize::from(exact.accepted);
+        }
+        assert!(screened > 150, "screening decided only {screened} of 240");
+        assert!(accepted > 0, "no accepted candidate in the sample");
+    }
+
+    #[test]
+    fn screened_build_is_the_exact_build() {
+        let exact_cfg = RebasicsConfig { modules: 3, screen_radius: false, ..Default::default() };
+        let screen_cfg = RebasicsConfig { screen_radius: true, ..exact_cfg.clone() };
+        let exact = Rebasics::build(&exact_cfg, 5).unwrap();
+        let fast = Rebasics::build(&screen_cfg, 5).unwrap();
+        assert_eq!(fast.attempts, exact.attempts);
+        assert_eq!(fast.features(), exact.features());
     }
 
     #[test]

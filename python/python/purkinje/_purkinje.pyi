@@ -113,6 +113,8 @@ class ReBASICS:
         min_std: float = ...,
         max_attempts: int = ...,
         settle_tolerance: float = ...,
+        early_reject: bool = ...,
+        screen_radius: bool = ...,
         **kawai_options: Any,
     ) -> None: ...
     def run(self) -> _F64: ...
