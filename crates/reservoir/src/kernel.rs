@@ -199,7 +199,7 @@ impl<T: Lane> Panels<T> {
         &self.data
     }
 
-    /// W[i][j].
+    /// `W[i][j]`.
     pub fn get(&self, i: usize, j: usize) -> T {
         assert!(i < self.n && j < self.n, "({i}, {j}) outside a {0} x {0} matrix", self.n);
         self.data[(i / PANEL) * self.n * PANEL + j * PANEL + i % PANEL]
