@@ -333,16 +333,23 @@ fn hqr(n: usize, h: &mut [f64], simd: bool) -> Result<Vec<(f64, f64)>, EigenErro
                 nn -= 2;
                 break;
             }
-            if its == 60 {
+            if its == MAX_ITERATIONS {
                 return Err(EigenError { n });
             }
-            if its == 10 || its == 20 || its == 40 {
-                // Exceptional shift.
+            // Exceptional shifts: EISPACK's at 10, 20 and 40 iterations, and from 60 on (where
+            // a block that schedule left stuck used to fail) every 10, every other one from
+            // the top of the active block instead of its bottom, as LAPACK's dlahqr does.
+            // Below 60 iterations nothing changed, so neither did any result that converged.
+            if its == 10 || its == 20 || its == 40 || (its >= 60 && its % 10 == 0) {
                 t += x;
                 for i in 0..=nu {
                     h[ix(i, i)] -= x;
                 }
-                s = h[ix(nu, nu - 1)].abs() + h[ix(nu - 1, nu - 2)].abs();
+                s = if its >= 70 && (its / 10) % 2 == 1 {
+                    h[ix(l + 1, l)].abs() + h[ix(l + 2, l + 1)].abs()
+                } else {
+                    h[ix(nu, nu - 1)].abs() + h[ix(nu - 1, nu - 2)].abs()
+                };
                 x = 0.75 * s;
                 y = x;
                 w = -0.4375 * s * s;
@@ -451,6 +458,9 @@ fn hqr(n: usize, h: &mut [f64], simd: bool) -> Result<Vec<(f64, f64)>, EigenErro
     }
     Ok(wr.into_iter().zip(wi).collect())
 }
+
+/// Most QR iterations [`hqr`] spends on one eigenvalue (or pair) before it gives up.
+const MAX_ITERATIONS: usize = 300;
 
 /// Steps per [`ColumnBatch`].
 const BATCH: usize = 4;

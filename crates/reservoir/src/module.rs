@@ -311,6 +311,32 @@ fn draw_recurrent(rng: &mut impl rand::Rng, neurons: usize, connectivity: f64) -
 mod tests {
     use super::*;
 
+    /// Regression: candidate 1369 of module 0 under master seed 3 (a reBASICS build's draw)
+    /// stalled the QR iteration on a 4 × 4 block for 60 iterations, and the module could not
+    /// be drawn ("eigenvalue iteration did not converge"). It converges with the exceptional
+    /// shifts from 60 iterations on; its eigenvalues keep the traces.
+    #[test]
+    fn stalled_qr_candidate_draws() {
+        let seed = crate::rebasics::candidate_seed(3, "rebasics", 0, 1369);
+        let mut r = purkinje_core::seed::rng(seed);
+        let _ = draw_input(&mut r, 100, 1);
+        let w = draw_recurrent(&mut r, 100, 1.0);
+        let ev = eigen::eigenvalues_hqr(100, &w).expect("converges");
+        let trace: f64 = (0..100).map(|i| w[i * 100 + i]).sum();
+        let sum: f64 = ev.iter().map(|e| e.0).sum();
+        assert!((sum - trace).abs() < 1e-10, "sum of eigenvalues {sum} vs trace {trace}");
+        let m = EsnModule::draw(&mut purkinje_core::seed::rng(seed), 100, 1, 1.0, 1.2, 0.5);
+        let m = m.expect("the candidate draws");
+        let rho = ev.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max);
+        assert_eq!(m.raw_radius, rho);
+        #[cfg(feature = "faer")]
+        {
+            let f = eigen::eigenvalues_faer(100, &w).unwrap();
+            let rf = f.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max);
+            assert!((rf - rho).abs() <= 1e-12 * rho, "{rho} vs faer {rf}");
+        }
+    }
+
     /// Eq. 2.1 against a 3-neuron example worked by hand.
     #[test]
     fn update_matches_hand_computed_three_neuron_example() {

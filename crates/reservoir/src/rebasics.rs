@@ -226,9 +226,10 @@ pub fn thesis_candidate(
     r: &mut impl rand::Rng,
 ) -> Result<Candidate, ReservoirError> {
     let drawn = Drawn::draw(r, cfg.neurons, 1, cfg.connectivity);
+    // No estimate (Arnoldi gave up, or its small QR failed): the exact solve decides.
     if cfg.screen_radius
         && cfg.early_reject
-        && let Some(estimate) = drawn.screened(cfg.spectral_radius, cfg.leak)?
+        && let Ok(Some(estimate)) = drawn.screened(cfg.spectral_radius, cfg.leak)
     {
         let c = run_thesis_candidate(cfg, &estimate);
         if c.rejected_at.is_some() {
