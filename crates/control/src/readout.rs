@@ -221,6 +221,86 @@ pub struct Gram {
     pub h: Option<Vec<f64>>,
 }
 
+/// `each(i, Σ_j a_ij w_j)` for every row i of the row-major `rows × m` matrix `a`, each sum
+/// over j ascending from −0.0 (the bits of `Iterator::sum`). Four rows at a time: four
+/// independent chains hide the add latency that bounds one row's sum, without reordering it.
+fn row_dots(a: &[f64], m: usize, w: &[f64], mut each: impl FnMut(usize, f64)) {
+    if m == 0 {
+        return;
+    }
+    let w = &w[..m];
+    let mut rows = a.chunks_exact(m).enumerate();
+    while let (Some((i, r0)), Some((_, r1)), Some((_, r2)), Some((_, r3))) =
+        (rows.next(), rows.next(), rows.next(), rows.next())
+    {
+        let (mut d0, mut d1, mut d2, mut d3) = (-0.0f64, -0.0f64, -0.0f64, -0.0f64);
+        for ((((&wj, a0), a1), a2), a3) in w.iter().zip(r0).zip(r1).zip(r2).zip(r3) {
+            d0 += a0 * wj;
+            d1 += a1 * wj;
+            d2 += a2 * wj;
+            d3 += a3 * wj;
+        }
+        each(i, d0);
+        each(i + 1, d1);
+        each(i + 2, d2);
+        each(i + 3, d3);
+    }
+    let done = (a.len() / m) / 4 * 4;
+    for (i, r) in a.chunks_exact(m).enumerate().skip(done) {
+        each(i, r.iter().zip(w).map(|(x, y)| x * y).sum());
+    }
+}
+
+/// Vectors per block of [`multi_dots`] (six output rows fit; a multiple of four lanes).
+const DOTS: usize = 8;
+
+/// `each(v, i, Σ_j a_ij w_v[j])` for every row i of the row-major `rows × m` matrix `a` and
+/// every vector `w_v` of `ws`, each sum over j ascending from −0.0 (the bits of
+/// `Iterator::sum`, as [`row_dots`]). The vectors are interleaved (`wt[j][v]`), so that one
+/// row of `a` updates [`DOTS`] independent sums with vector operations (lane v: the same
+/// multiply and add as alone), two rows at a time; each pass over `a` serves every vector.
+fn multi_dots(a: &[f64], m: usize, ws: &[&[f64]], mut each: impl FnMut(usize, usize, f64)) {
+    if m == 0 || ws.is_empty() {
+        return;
+    }
+    let n_rows = a.len() / m;
+    let mut wt = vec![[0.0f64; DOTS]; m];
+    for (block, group) in ws.chunks(DOTS).enumerate() {
+        // Lanes past the group are zero vectors (their sums are dropped).
+        for (j, col) in wt.iter_mut().enumerate() {
+            *col = std::array::from_fn(|d| group.get(d).map_or(0.0, |w| w[j]));
+        }
+        let mut report = |i: usize, acc: &[f64; DOTS]| {
+            for (d, &s) in acc.iter().enumerate().take(group.len()) {
+                each(block * DOTS + d, i, s);
+            }
+        };
+        let mut i = 0;
+        while i + 2 <= n_rows {
+            let (r0, r1) = (&a[i * m..(i + 1) * m], &a[(i + 1) * m..(i + 2) * m]);
+            let (mut s0, mut s1) = ([-0.0f64; DOTS], [-0.0f64; DOTS]);
+            for ((&x0, &x1), col) in r0.iter().zip(r1).zip(&wt) {
+                for d in 0..DOTS {
+                    s0[d] += x0 * col[d];
+                    s1[d] += x1 * col[d];
+                }
+            }
+            report(i, &s0);
+            report(i + 1, &s1);
+            i += 2;
+        }
+        if i < n_rows {
+            let mut s0 = [-0.0f64; DOTS];
+            for (&x0, col) in a[i * m..(i + 1) * m].iter().zip(&wt) {
+                for d in 0..DOTS {
+                    s0[d] += x0 * col[d];
+                }
+            }
+            report(i, &s0);
+        }
+    }
+}
+
 fn syrk_into(out: &mut [f64], m: usize, rows: impl Iterator<Item = Vec<f64>>, scale: f64) {
     // upper triangle, then mirror
     for r in rows {
@@ -271,18 +351,32 @@ impl Gram {
         b
     }
 
-    /// (G + μH) w.
+    /// (G + μH) w: `out_i = Σ_j G_ij w_j`, plus `μ Σ_j H_ij w_j` when μ > 0 and H is there,
+    /// each sum over j ascending from −0.0 (as `Iterator::sum` adds; [`row_dots`]).
     fn apply(&self, w: &[f64], mu: f64, out: &mut [f64]) {
         let m = self.m;
-        for i in 0..m {
-            let gi = &self.g[i * m..(i + 1) * m];
-            let mut s: f64 = gi.iter().zip(w).map(|(a, b)| a * b).sum();
-            if mu > 0.0
-                && let Some(h) = &self.h
-            {
-                s += mu * h[i * m..(i + 1) * m].iter().zip(w).map(|(a, b)| a * b).sum::<f64>();
-            }
-            out[i] = s;
+        row_dots(&self.g, m, w, |i, s| out[i] = s);
+        if mu > 0.0
+            && let Some(h) = &self.h
+        {
+            row_dots(h, m, w, |i, s| out[i] += mu * s);
+        }
+    }
+
+    /// [`Gram::apply`] for every problem at once: `out[p]` (row p of a `rows.len() × M`
+    /// matrix) is `(G + μ_p H) w_k` for problem p's output row k of `w` (6 × M), the same bits
+    /// as `apply`, from one pass over G and one over H (for the rows with μ > 0).
+    fn apply_rows(&self, w: &[f64], rows: &[RowProblem], out: &mut [f64]) {
+        let m = self.m;
+        let ws: Vec<&[f64]> = rows.iter().map(|p| &w[p.k * m..(p.k + 1) * m]).collect();
+        multi_dots(&self.g, m, &ws, |v, i, s| out[v * m + i] = s);
+        if let Some(h) = &self.h {
+            let smooth: Vec<usize> = (0..rows.len()).filter(|&v| rows[v].mu > 0.0).collect();
+            let hw: Vec<&[f64]> = smooth.iter().map(|&v| ws[v]).collect();
+            multi_dots(h, m, &hw, |q, i, s| {
+                let v = smooth[q];
+                out[v * m + i] += rows[v].mu * s;
+            });
         }
     }
 
@@ -322,20 +416,25 @@ pub fn adam_epochs(
     grad_scale: f64,
 ) {
     let m = gram.m;
-    let mut grad = vec![0.0; m];
     for p in rows {
-        let k = p.k;
-        let wk = &mut w[k * m..(k + 1) * m];
-        let adam = &mut state.rows[k];
-        adam.params = params.to_optimizer();
-        for _ in 0..epochs {
-            // ∂/∂w (wᵀG w − 2 bᵀw + μ wᵀH w) = 2 (G w + μ H w − b)
-            gram.apply(wk, p.mu, &mut grad);
+        state.rows[p.k].params = params.to_optimizer();
+    }
+    // The rows are independent problems on the same G and H, so their epochs run side by side:
+    // one pass over G (and H) per epoch serves every row ([`Gram::apply_rows`]), and each
+    // row sees the same operations in the same order as when its epochs ran alone.
+    let distinct = rows.iter().enumerate().all(|(i, p)| rows[..i].iter().all(|q| q.k != p.k));
+    assert!(distinct, "adam_epochs: an output row given twice");
+    let mut grads = vec![0.0; rows.len() * m];
+    for _ in 0..epochs {
+        // ∂/∂w (wᵀG w − 2 bᵀw + μ wᵀH w) = 2 (G w + μ H w − b)
+        gram.apply_rows(w, rows, &mut grads);
+        for (p, grad) in rows.iter().zip(grads.chunks_exact_mut(m.max(1))) {
             for (g, b) in grad.iter_mut().zip(&p.b) {
                 *g = 2.0 * grad_scale * (*g - b);
             }
+            let adam = &mut state.rows[p.k];
             adam.params.epsilon = params.epsilon_at(adam.steps() + 1);
-            adam.step_slice(wk, &grad);
+            adam.step_slice(&mut w[p.k * m..(p.k + 1) * m], grad);
         }
     }
 }
@@ -541,6 +640,52 @@ mod tests {
             assert!((gw[i] + lambda * w[i] - b[i]).abs() < 1e-9);
         }
         assert!(Cholesky::new(&[1.0, 2.0, 2.0, 1.0], 2).is_err());
+    }
+
+    /// (G + μH) w four rows at a time gives the bits of each row summed alone (in j order by
+    /// `Iterator::sum`), for sizes with and without a remainder of rows.
+    #[test]
+    fn gram_apply_is_each_rows_sum_bit_for_bit() {
+        for m in [1, 3, 4, 7, 13] {
+            let r = FeatureScaling::fit(&features(60, m), false).apply(&features(60, m));
+            let g = Gram::new(&r, true);
+            let w: Vec<f64> = (0..m).map(|j| (j as f64 * 0.7).sin() - 0.1).collect();
+            for mu in [0.0, 0.3] {
+                let mut got = vec![0.0; m];
+                g.apply(&w, mu, &mut got);
+                let h = g.h.as_ref().unwrap();
+                for i in 0..m {
+                    let dot = |a: &[f64]| -> f64 { a.iter().zip(&w).map(|(x, y)| x * y).sum() };
+                    let mut want = dot(&g.g[i * m..(i + 1) * m]);
+                    if mu > 0.0 {
+                        want += mu * dot(&h[i * m..(i + 1) * m]);
+                    }
+                    assert_eq!(got[i].to_bits(), want.to_bits(), "m={m}, mu={mu}, row {i}");
+                }
+            }
+        }
+    }
+
+    /// Every problem's product in one pass is `apply`'s, bit for bit (mixed μ, a subset of
+    /// the rows, odd M).
+    #[test]
+    fn gram_apply_rows_is_apply_per_row_bit_for_bit() {
+        let m = 11;
+        let r = FeatureScaling::fit(&features(50, m), false).apply(&features(50, m));
+        let g = Gram::new(&r, true);
+        let w: Vec<f64> = (0..N_OUT * m).map(|j| (j as f64 * 0.37).cos()).collect();
+        let rows: Vec<RowProblem> = [0, 2, 3, 5]
+            .iter()
+            .map(|&k| RowProblem { k, b: vec![0.0; m], zz: 0.0, mu: if k > 1 { 0.2 } else { 0.0 } })
+            .collect();
+        let mut all = vec![0.0; rows.len() * m];
+        g.apply_rows(&w, &rows, &mut all);
+        for (p, got) in rows.iter().zip(all.chunks_exact(m)) {
+            let mut want = vec![0.0; m];
+            g.apply(&w[p.k * m..(p.k + 1) * m], p.mu, &mut want);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(got), bits(&want), "row {}", p.k);
+        }
     }
 
     #[test]
