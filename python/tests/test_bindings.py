@@ -112,6 +112,14 @@ def test_rebasics_and_degree_of_correlation(cache_dir):
     assert raw == 0.0 and centred == pytest.approx(0.5)
 
 
+def test_rebasics_shortcuts_change_no_feature():
+    # early rejection and screening decide only rejections: the same modules either way
+    fast = purkinje.ReBASICS(modules=4, seed=3)
+    exact = purkinje.ReBASICS(modules=4, seed=3, screen_radius=False, early_reject=False)
+    assert fast.attempts == exact.attempts
+    assert np.array_equal(fast.features, exact.features)
+
+
 def test_rebasics_degree_of_correlation_matches_the_cli(cli):
     out = subprocess.run(
         [str(cli), "reservoir", "inspect", "--kind", "rebasics", "--modules", "6",

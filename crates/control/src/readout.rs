@@ -259,7 +259,32 @@ const DOTS: usize = 8;
 /// `Iterator::sum`, as [`row_dots`]). The vectors are interleaved (`wt[j][v]`), so that one
 /// row of `a` updates [`DOTS`] independent sums with vector operations (lane v: the same
 /// multiply and add as alone), two rows at a time; each pass over `a` serves every vector.
-fn multi_dots(a: &[f64], m: usize, ws: &[&[f64]], mut each: impl FnMut(usize, usize, f64)) {
+fn multi_dots(a: &[f64], m: usize, ws: &[&[f64]], each: impl FnMut(usize, usize, f64)) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above), the only requirement of a
+        // `target_feature(enable = "avx2")` function.
+        #[allow(unsafe_code)]
+        return unsafe { multi_dots_avx2(a, m, ws, each) };
+    }
+    multi_dots_portable(a, m, ws, each)
+}
+
+/// [`multi_dots_portable`] compiled with AVX2 (four lanes per vector instead of two; the
+/// same multiplies and adds in the same order, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn multi_dots_avx2(a: &[f64], m: usize, ws: &[&[f64]], each: impl FnMut(usize, usize, f64)) {
+    multi_dots_portable(a, m, ws, each)
+}
+
+#[inline(always)]
+fn multi_dots_portable(
+    a: &[f64],
+    m: usize,
+    ws: &[&[f64]],
+    mut each: impl FnMut(usize, usize, f64),
+) {
     if m == 0 || ws.is_empty() {
         return;
     }
