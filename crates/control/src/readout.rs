@@ -221,42 +221,12 @@ pub struct Gram {
     pub h: Option<Vec<f64>>,
 }
 
-/// `each(i, Σ_j a_ij w_j)` for every row i of the row-major `rows × m` matrix `a`, each sum
-/// over j ascending from −0.0 (the bits of `Iterator::sum`). Four rows at a time: four
-/// independent chains hide the add latency that bounds one row's sum, without reordering it.
-fn row_dots(a: &[f64], m: usize, w: &[f64], mut each: impl FnMut(usize, f64)) {
-    if m == 0 {
-        return;
-    }
-    let w = &w[..m];
-    let mut rows = a.chunks_exact(m).enumerate();
-    while let (Some((i, r0)), Some((_, r1)), Some((_, r2)), Some((_, r3))) =
-        (rows.next(), rows.next(), rows.next(), rows.next())
-    {
-        let (mut d0, mut d1, mut d2, mut d3) = (-0.0f64, -0.0f64, -0.0f64, -0.0f64);
-        for ((((&wj, a0), a1), a2), a3) in w.iter().zip(r0).zip(r1).zip(r2).zip(r3) {
-            d0 += a0 * wj;
-            d1 += a1 * wj;
-            d2 += a2 * wj;
-            d3 += a3 * wj;
-        }
-        each(i, d0);
-        each(i + 1, d1);
-        each(i + 2, d2);
-        each(i + 3, d3);
-    }
-    let done = (a.len() / m) / 4 * 4;
-    for (i, r) in a.chunks_exact(m).enumerate().skip(done) {
-        each(i, r.iter().zip(w).map(|(x, y)| x * y).sum());
-    }
-}
-
 /// Vectors per block of [`multi_dots`] (six output rows fit; a multiple of four lanes).
 const DOTS: usize = 8;
 
 /// `each(v, i, Σ_j a_ij w_v[j])` for every row i of the row-major `rows × m` matrix `a` and
 /// every vector `w_v` of `ws`, each sum over j ascending from −0.0 (the bits of
-/// `Iterator::sum`, as [`row_dots`]). The vectors are interleaved (`wt[j][v]`), so that one
+/// `Iterator::sum`). The vectors are interleaved (`wt[j][v]`), so that one
 /// row of `a` updates [`DOTS`] independent sums with vector operations (lane v: the same
 /// multiply and add as alone), two rows at a time; each pass over `a` serves every vector.
 fn multi_dots(a: &[f64], m: usize, ws: &[&[f64]], each: impl FnMut(usize, usize, f64)) {
@@ -377,14 +347,14 @@ impl Gram {
     }
 
     /// (G + μH) w: `out_i = Σ_j G_ij w_j`, plus `μ Σ_j H_ij w_j` when μ > 0 and H is there,
-    /// each sum over j ascending from −0.0 (as `Iterator::sum` adds; [`row_dots`]).
+    /// each sum over j ascending from −0.0 (as `Iterator::sum` adds; [`multi_dots`]).
     fn apply(&self, w: &[f64], mu: f64, out: &mut [f64]) {
         let m = self.m;
-        row_dots(&self.g, m, w, |i, s| out[i] = s);
+        multi_dots(&self.g, m, &[w], |_, i, s| out[i] = s);
         if mu > 0.0
             && let Some(h) = &self.h
         {
-            row_dots(h, m, w, |i, s| out[i] += mu * s);
+            multi_dots(h, m, &[w], |_, i, s| out[i] += mu * s);
         }
     }
 
@@ -667,8 +637,8 @@ mod tests {
         assert!(Cholesky::new(&[1.0, 2.0, 2.0, 1.0], 2).is_err());
     }
 
-    /// (G + μH) w four rows at a time gives the bits of each row summed alone (in j order by
-    /// `Iterator::sum`), for sizes with and without a remainder of rows.
+    /// (G + μH) w gives the bits of each row summed alone (in j order by `Iterator::sum`),
+    /// for sizes with and without a remainder of rows.
     #[test]
     fn gram_apply_is_each_rows_sum_bit_for_bit() {
         for m in [1, 3, 4, 7, 13] {

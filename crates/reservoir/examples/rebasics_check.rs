@@ -60,9 +60,17 @@ fn main() {
         }
         // The screening estimate against the exact ρ: W as rescaled by the exact ρ has
         // spectral radius g, so the estimate of its radius is g (1 + relative error).
-        let m = EsnModule::draw(&mut rng(seed), 100, 1, 1.0, full_cfg.spectral_radius, 0.5)
-            .expect("module");
-        if let Some(k) = arnoldi_radius_with(&m.w, &Criteria::screen(100)).expect("arnoldi") {
+        let c = &full_cfg;
+        let m = EsnModule::draw(
+            &mut rng(seed),
+            c.neurons,
+            1,
+            c.connectivity,
+            c.spectral_radius,
+            c.leak,
+        )
+        .expect("module");
+        if let Some(k) = arnoldi_radius_with(&m.w, &Criteria::screen(c.neurons)).expect("arnoldi") {
             let e = k.radius / full_cfg.spectral_radius - 1.0;
             (rho_low, rho_high) = (rho_low.min(e), rho_high.max(e));
             rho_off += u32::from(e.abs() > 1e-3);

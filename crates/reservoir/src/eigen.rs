@@ -443,11 +443,11 @@ fn hqr(n: usize, h: &mut [f64], simd: bool) -> Result<Vec<(f64, f64)>, EigenErro
                     let f = [x, y, z, q, r];
                     batch.steps[k - batch.k0] = Some(f);
                     let mmin = if nu < k + 3 { nu } else { k + 3 };
-                    column_step(n, h, k, nu, &f, batch.k0.max(l)..mmin + 1);
+                    column_step(n, h, k, nu, &f, batch.k0..mmin + 1);
                 }
                 k += 1;
                 if k - batch.k0 == BATCH || k == nu {
-                    batch.flush(n, h, l..batch.k0.max(l), nu, simd);
+                    batch.flush(n, h, l..batch.k0, nu, simd);
                     batch = ColumnBatch::new(k);
                 }
             }
@@ -535,7 +535,7 @@ impl ColumnBatch {
             // of rows below nu, all inside `h`.
             #[allow(unsafe_code)]
             unsafe {
-                column_batch_avx2(n, h, self.k0, &self.steps, rows.clone())
+                column_batch_avx2(n, h, self.k0, &self.steps, rows.clone(), nu)
             };
             return;
         }
@@ -550,7 +550,8 @@ impl ColumnBatch {
 
 /// [`ColumnBatch::flush`] of four three-entry steps `k0..k0+4` on `rows`, four rows at a time
 /// in AVX2 registers (each column of four rows one vector; the same multiplies and adds, in
-/// the same order, as [`column_step`]), the rows left over by [`column_step`].
+/// the same order, as [`column_step`]), the rows left over by [`column_step`]. `nu` is the
+/// sweep's last row (`k0 + 5 ≤ nu`: all four steps are three-entry ones).
 ///
 /// # Safety
 ///
@@ -565,6 +566,7 @@ unsafe fn column_batch_avx2(
     k0: usize,
     steps: &[Option<[f64; 5]>; BATCH],
     rows: std::ops::Range<usize>,
+    nu: usize,
 ) {
     use std::arch::x86_64::*;
     assert!(k0 + 6 <= n && rows.end * n <= h.len(), "batch outside the matrix");
@@ -632,8 +634,7 @@ unsafe fn column_batch_avx2(
     }
     for (j, f) in steps.iter().enumerate() {
         if let Some(f) = f {
-            // k0 + j ≤ nu − 2 for every step here, so `nu` = n only selects the 3-entry form.
-            column_step(n, h, k0 + j, n, f, i..rows.end);
+            column_step(n, h, k0 + j, nu, f, i..rows.end);
         }
     }
 }

@@ -509,7 +509,7 @@ mod tests {
     #[test]
     fn the_screening_estimate_is_near_the_radius_and_cheap() {
         // reBASICS's candidates: uniform dense 100 x 100 (the check in BENCHMARKS.md found
-        // a few in 10,000 beyond 1e-3, none among these).
+        // 1 in 12,000 beyond 1e-3, none among these).
         let (mut worst, mut steps) = (0.0f64, 0);
         for seed in 0..20 {
             let a = random(100, 100 + seed, 1.0);

@@ -234,7 +234,6 @@ fn draw_input(rng: &mut impl rand::Rng, neurons: usize, inputs: usize) -> Vec<f6
     (0..neurons * (1 + inputs)).map(|_| rng.random::<f64>() - 0.5).collect()
 }
 
-/// `W`: N × N row-major, U(−0.5, 0.5); when p < 1, then one uniform per entry (kept when < p).
 /// A module's weights as drawn ([`EsnModule::draw`]'s order), before W is rescaled: reBASICS's
 /// screening ([`crate::rebasics`]) rescales the same draw by an estimate of ρ(W) first and,
 /// when that does not decide, by the exact ρ(W).
@@ -295,6 +294,7 @@ impl Drawn {
     }
 }
 
+/// `W`: N × N row-major, U(−0.5, 0.5); when p < 1, then one uniform per entry (kept when < p).
 fn draw_recurrent(rng: &mut impl rand::Rng, neurons: usize, connectivity: f64) -> Vec<f64> {
     let mut w: Vec<f64> = (0..neurons * neurons).map(|_| rng.random::<f64>() - 0.5).collect();
     if connectivity < 1.0 {
@@ -318,9 +318,7 @@ mod tests {
     #[test]
     fn stalled_qr_candidate_draws() {
         let seed = crate::rebasics::candidate_seed(3, "rebasics", 0, 1369);
-        let mut r = purkinje_core::seed::rng(seed);
-        let _ = draw_input(&mut r, 100, 1);
-        let w = draw_recurrent(&mut r, 100, 1.0);
+        let w = Drawn::draw(&mut purkinje_core::seed::rng(seed), 100, 1, 1.0).w;
         let ev = eigen::eigenvalues_hqr(100, &w).expect("converges");
         let trace: f64 = (0..100).map(|i| w[i * 100 + i]).sum();
         let sum: f64 = ev.iter().map(|e| e.0).sum();

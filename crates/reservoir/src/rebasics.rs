@@ -634,6 +634,22 @@ mod tests {
         assert!(settled > 0, "no candidate settled: the shortcut is untested");
     }
 
+    /// Attempts `0..n` (of module `a % modules` under `master`), each drawn once for each
+    /// config: `(a, under x, under y)`.
+    fn both_ways<'a>(
+        master: u64,
+        modules: u32,
+        n: u32,
+        x: &'a RebasicsConfig,
+        y: &'a RebasicsConfig,
+    ) -> impl Iterator<Item = (u32, Candidate, Candidate)> + 'a {
+        (0..n).map(move |a| {
+            let s = candidate_seed(master, "rebasics", (a % modules) as usize, a);
+            let cx = thesis_candidate(x, &mut rng(s)).unwrap();
+            (a, cx, thesis_candidate(y, &mut rng(s)).unwrap())
+        })
+    }
+
     #[test]
     fn early_rejection_changes_no_decision_and_no_accepted_output() {
         // A small sample of the >= 10,000-candidate check in BENCHMARKS.md (issue 12): the
@@ -641,10 +657,7 @@ mod tests {
         let fast_cfg = RebasicsConfig { modules: 1, screen_radius: false, ..Default::default() };
         let full_cfg = RebasicsConfig { early_reject: false, ..fast_cfg.clone() };
         let (mut early, mut accepted) = (0, 0);
-        for a in 0..240 {
-            let s = candidate_seed(21, "rebasics", (a % 3) as usize, a);
-            let fast = thesis_candidate(&fast_cfg, &mut rng(s)).unwrap();
-            let full = thesis_candidate(&full_cfg, &mut rng(s)).unwrap();
+        for (a, fast, full) in both_ways(21, 3, 240, &fast_cfg, &full_cfg) {
             assert_eq!(fast.accepted, full.accepted, "attempt {a}");
             if let Some(t) = fast.rejected_at {
                 early += 1;
@@ -672,10 +685,7 @@ mod tests {
         let exact_cfg = RebasicsConfig { modules: 1, screen_radius: false, ..Default::default() };
         let screen_cfg = RebasicsConfig { screen_radius: true, ..exact_cfg.clone() };
         let (mut screened, mut accepted) = (0, 0);
-        for a in 0..240 {
-            let s = candidate_seed(33, "rebasics", (a % 4) as usize, a);
-            let exact = thesis_candidate(&exact_cfg, &mut rng(s)).unwrap();
-            let fast = thesis_candidate(&screen_cfg, &mut rng(s)).unwrap();
+        for (a, exact, fast) in both_ways(33, 4, 240, &exact_cfg, &screen_cfg) {
             assert_eq!(fast.accepted, exact.accepted, "attempt {a}");
             assert!(!exact.screened, "attempt {a}: screened with screening off");
             if fast.screened {
