@@ -32,8 +32,14 @@ pub const ESN_INPUT_LABEL: &str = "esn.module.input";
 /// (issue 12), which changes the last bits of ρ for N ≥ 500 not a multiple of 8; 4 since tanh
 /// is [`crate::activation::tanh`] (the features' last bits change); 5 since Arnoldi follows
 /// the dominant Ritz value between dense solves ([`crate::krylov`]) and so may stop at
-/// another step (ρ's last bits change for some modules with N ≥ 500).
+/// another step (ρ's last bits change for some modules with N ≥ 500). The features' own
+/// format is [`ESN_FEATURES_FORMAT_VERSION`].
 pub const ESN_CACHE_FORMAT_VERSION: u32 = 5;
+
+/// The ESN features cache's format: [`ESN_CACHE_FORMAT_VERSION`] until 5; 6 since a run takes
+/// two steps per pass over W ([`crate::pipeline`]), which adds the even steps' terms in a
+/// rotated order (the features' last bits change; ρ does not).
+pub const ESN_FEATURES_FORMAT_VERSION: u32 = 6;
 
 /// What the radii cache stores: ρ(W) of modules 0, 1, … before rescaling, as `f64::to_bits`.
 /// ρ(W) depends only on the recurrent draw, so the entry is keyed by N, p and the seed alone.
@@ -187,7 +193,7 @@ impl EsnEnsemble {
             let bad =
                 |problem: String| ReservoirError::CacheFormat { path: meta_path.clone(), problem };
             let meta: FeaturesCacheMeta = read_json(&meta_path).map_err(bad)?;
-            if meta.format_version == ESN_CACHE_FORMAT_VERSION
+            if meta.format_version == ESN_FEATURES_FORMAT_VERSION
                 && &meta.config == config
                 && meta.seed == seed
                 && meta.input_sha256 == input_sha256
@@ -206,7 +212,7 @@ impl EsnEnsemble {
         let features = ensemble.features(input)?;
         features.write_npy(&npy)?;
         let meta = FeaturesCacheMeta {
-            format_version: ESN_CACHE_FORMAT_VERSION,
+            format_version: ESN_FEATURES_FORMAT_VERSION,
             config: config.clone(),
             seed,
             input_sha256,

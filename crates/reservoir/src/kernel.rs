@@ -85,9 +85,16 @@ pub trait Lane:
     + Send
     + Sync
 {
+    /// Panels a product runs side by side (twelve AVX2 registers of f64 partial sums, eight of
+    /// f32).
+    const GROUP: usize;
 }
-impl Lane for f64 {}
-impl Lane for f32 {}
+impl Lane for f64 {
+    const GROUP: usize = 3;
+}
+impl Lane for f32 {
+    const GROUP: usize = 4;
+}
 
 /// Which kernel runs the product (see the module docs: all give the same bits).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -230,35 +237,107 @@ target_wrappers!(mul_acc_avx512, mul_acc_avx2 => mul_acc_portable
     <T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]));
 
 /// The kernel itself; inlined into each `target_feature` wrapper, which LLVM then vectorises
-/// for that feature set.
+/// for that feature set. Panels go [`Lane::GROUP`] at a time, so that enough independent
+/// chains of adds are in flight to hide the add's latency (one panel's four AVX2 registers of
+/// f64 are not: each waits on its own previous add); the last, partial panel only computes
+/// its rows rounded up to four. Neither changes any sum's order.
 #[inline(always)]
 fn mul_acc_portable<T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
-    if n == 0 {
-        return;
-    }
-    let full = n / PANEL;
-    for (yb, panel) in y[..full * PANEL].chunks_exact_mut(PANEL).zip(data.chunks_exact(n * PANEL)) {
-        let mut acc = [T::default(); PANEL];
-        acc.copy_from_slice(yb);
-        panel_acc(panel, x, &mut acc);
-        yb.copy_from_slice(&acc);
-    }
-    let rest = n - full * PANEL;
-    if rest > 0 {
-        let mut acc = [T::default(); PANEL];
-        acc[..rest].copy_from_slice(&y[full * PANEL..]);
-        panel_acc(&data[full * n * PANEL..], x, &mut acc);
-        y[full * PANEL..].copy_from_slice(&acc[..rest]);
+    match T::GROUP {
+        4 => grouped::<T, 4>(n, data, x, y),
+        3 => grouped::<T, 3>(n, data, x, y),
+        _ => grouped::<T, 2>(n, data, x, y),
     }
 }
 
+/// The product `G` panels at a time; the panels left over one at a time, the last one (or the
+/// last group) together with the partial panel.
 #[inline(always)]
-fn panel_acc<T: Lane>(panel: &[T], x: &[T], acc: &mut [T; PANEL]) {
-    for (col, &xj) in panel.chunks_exact(PANEL).zip(x) {
-        for (a, &w) in acc.iter_mut().zip(col) {
-            *a = *a + w * xj;
+fn grouped<T: Lane, const G: usize>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
+    let full = n / PANEL;
+    let (groups, lone) = (full / G, full % G);
+    let rest = n - full * PANEL;
+    for g in 0..groups {
+        if g + 1 == groups && lone == 0 {
+            with_tail::<T, G>(rest, n, data, g * G, x, y);
+        } else {
+            block_acc::<T, G, 0>(n, data, g * G, x, y);
         }
     }
+    for p in groups * G..full {
+        if p + 1 == full {
+            with_tail::<T, 1>(rest, n, data, p, x, y);
+        } else {
+            block_acc::<T, 1, 0>(n, data, p, x, y);
+        }
+    }
+    if full == 0 {
+        with_tail::<T, 0>(rest, n, data, 0, x, y);
+    }
+}
+
+/// [`block_acc`] of `G` panels from `first` on and the `rest` rows of the partial panel after
+/// them (rounded up to four).
+#[inline(always)]
+fn with_tail<T: Lane, const G: usize>(
+    rest: usize,
+    n: usize,
+    data: &[T],
+    first: usize,
+    x: &[T],
+    y: &mut [T],
+) {
+    match rest.div_ceil(4) * 4 {
+        0 => block_acc::<T, G, 0>(n, data, first, x, y),
+        4 => block_acc::<T, G, 4>(n, data, first, x, y),
+        8 => block_acc::<T, G, 8>(n, data, first, x, y),
+        12 => block_acc::<T, G, 12>(n, data, first, x, y),
+        _ => block_acc::<T, G, 16>(n, data, first, x, y),
+    }
+}
+
+/// `y ← y + W x` on the rows of `G` full panels from panel `first` on and, when `R > 0`, on
+/// the first `R` rows of the next panel (those past N are not written). Each row's sum runs
+/// over j ascending, one multiply and one add per term.
+#[inline(always)]
+fn block_acc<T: Lane, const G: usize, const R: usize>(
+    n: usize,
+    data: &[T],
+    first: usize,
+    x: &[T],
+    y: &mut [T],
+) {
+    let stride = n * PANEL;
+    let panel = |p: usize| &data[p * stride..(p + 1) * stride];
+    let panels: [&[T]; G] = std::array::from_fn(|g| panel(first + g));
+    let tail = if R > 0 { panel(first + G) } else { &data[..0] };
+    let row0 = first * PANEL;
+    let mut acc = [[T::default(); PANEL]; G];
+    for (g, a) in acc.iter_mut().enumerate() {
+        a.copy_from_slice(&y[row0 + g * PANEL..row0 + (g + 1) * PANEL]);
+    }
+    let tail_row = row0 + G * PANEL;
+    let tail_rows = R.min(n.saturating_sub(tail_row));
+    let mut tacc = [T::default(); R];
+    tacc[..tail_rows].copy_from_slice(&y[tail_row..tail_row + tail_rows]);
+    for (j, &xj) in x[..n].iter().enumerate() {
+        for (a, p) in acc.iter_mut().zip(&panels) {
+            let col: &[T; PANEL] = p[j * PANEL..(j + 1) * PANEL].try_into().expect("a panel column");
+            for (s, &w) in a.iter_mut().zip(col) {
+                *s = *s + w * xj;
+            }
+        }
+        if R > 0 {
+            let col: &[T; R] = tail[j * PANEL..j * PANEL + R].try_into().expect("a panel column");
+            for (s, &w) in tacc.iter_mut().zip(col) {
+                *s = *s + w * xj;
+            }
+        }
+    }
+    for (g, a) in acc.iter().enumerate() {
+        y[row0 + g * PANEL..row0 + (g + 1) * PANEL].copy_from_slice(a);
+    }
+    y[tail_row..tail_row + tail_rows].copy_from_slice(&tacc[..tail_rows]);
 }
 
 #[cfg(test)]
@@ -299,9 +378,10 @@ mod tests {
 
     #[test]
     fn every_kernel_gives_the_bits_of_the_column_axpy_product() {
-        for (n, seed) in
-            [(1, 1), (3, 2), (15, 3), (16, 4), (17, 5), (100, 6), (129, 8), (257, 7), (1000, 9)]
-        {
+        // Every size up to 70 (each count of panels left over from a group, each width of the
+        // partial panel), then larger ones.
+        let sizes = (1..=70).chain([100, 129, 257, 1000]);
+        for (n, seed) in sizes.zip(1..) {
             let (w, x, y0) = draw(n, seed);
             let mut want = y0.clone();
             reference(n, &w, &x, &mut want);

@@ -35,6 +35,7 @@ pub mod esn;
 pub mod kernel;
 pub mod krylov;
 pub mod module;
+pub mod pipeline;
 pub mod rebasics;
 
 pub use config::{

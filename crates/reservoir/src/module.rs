@@ -21,6 +21,7 @@ use crate::eigen;
 use crate::error::ReservoirError;
 use crate::kernel::Panels;
 use crate::krylov::{Criteria, arnoldi_radius_with};
+use crate::pipeline::Run;
 
 /// A built module: weights rescaled, readout chosen.
 #[derive(Debug, Clone, PartialEq)]
@@ -187,45 +188,37 @@ impl EsnModule {
         steps: usize,
         mut input: impl FnMut(usize) -> Vec<f64>,
     ) -> Vec<f64> {
-        let n = self.neurons;
-        let stride = 1 + self.inputs;
+        let u: Vec<f32> = (0..steps).flat_map(|t| input(t).into_iter().map(|v| v as f32)).collect();
         let a = self.leak as f32;
-        let b = 1.0 - a;
-        let mut x = vec![0.0f32; n];
-        let mut next = vec![0.0f32; n];
-        let mut pre = vec![0.0f32; n];
-        let mut out = Vec::with_capacity(steps);
-        for t in 0..steps {
-            let u: Vec<f32> = input(t).iter().map(|&v| v as f32).collect();
-            for (i, p) in pre.iter_mut().enumerate() {
-                let row = &s.w_in[i * stride..(i + 1) * stride];
-                let mut acc = row[0];
-                for (w, v) in row[1..].iter().zip(&u) {
-                    acc += w * v;
-                }
-                *p = acc;
-            }
-            s.w.mul_acc(&x, &mut pre);
-            leaky_tanh(a, b, &x, &pre, &mut next);
-            std::mem::swap(&mut x, &mut next);
-            out.push(f64::from(x[self.readout]));
-        }
-        out
+        let run = Run {
+            n: self.neurons,
+            w: s.w.as_slice(),
+            w_in: &s.w_in,
+            inputs: self.inputs,
+            a,
+            b: 1.0 - a,
+            readout: self.readout,
+            steps,
+            u: &u,
+        };
+        run.readout().into_iter().map(f64::from).collect()
     }
 
     fn run_readout_f64(&self, steps: usize, mut input: impl FnMut(usize) -> Vec<f64>) -> Vec<f64> {
-        let n = self.neurons;
-        let mut x = vec![0.0; n];
-        let mut next = vec![0.0; n];
-        let mut pre = vec![0.0; n];
-        let mut out = Vec::with_capacity(steps);
-        for t in 0..steps {
-            let u = input(t);
-            self.step(&x, &u, &mut pre, &mut next);
-            std::mem::swap(&mut x, &mut next);
-            out.push(x[self.readout]);
-        }
-        out
+        let u: Vec<f64> = (0..steps).flat_map(&mut input).collect();
+        let a = self.leak;
+        let run = Run {
+            n: self.neurons,
+            w: self.w.as_slice(),
+            w_in: &self.w_in,
+            inputs: self.inputs,
+            a,
+            b: 1.0 - a,
+            readout: self.readout,
+            steps,
+            u: &u,
+        };
+        run.readout()
     }
 }
 

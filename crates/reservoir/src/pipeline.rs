@@ -1,0 +1,288 @@
+//! A module's run over a whole input sequence with two time steps in flight, so that each
+//! pass over the recurrent matrix W serves two steps and reads only half of W.
+//!
+//! # Why
+//!
+//! Eq. 2.1, `x(t) = (1 − α) x(t−1) + α tanh(W_in [1; u(t)] + W x(t−1))`, reads all of W once per
+//! step. For the thesis's 1000-neuron ESN modules W is 8 MB: larger than a core's L2, so a run
+//! is bound by how fast the last-level cache streams W (the products of [`crate::kernel`] run
+//! near that rate). The recurrence forbids computing two steps' products from one read of W
+//! in general, but not for all of W: the rows of x(t) come out panel by panel, and as soon as
+//! panel c of x(t) is known, every tile of W in column panel c can take its part of
+//! `W x(t)` for step t + 1 while it is loaded for step t.
+//!
+//! # The sweeps
+//!
+//! W is cut into P × P tiles of [`PANEL`] rows by [`PANEL`] columns (tile (p, c): row panel p,
+//! column panel c). Sweep k finishes step k ("finishing") and starts step k + 1 ("leading"):
+//!
+//! - sweep 0 goes up (p = 0, 1, …): step 0 takes every tile of row panel p, column panels in
+//!   ascending order; step 1 takes the tiles c < p (their x(0) is known: rows finish in order);
+//! - odd sweeps go down (p = P−1, …, 0): step k takes tiles c ≥ p (it had c < p while leading),
+//!   step k + 1 takes tiles c > p (rows above p finished first in this sweep);
+//! - even sweeps after the first go up: step k takes tiles c ≤ p (it had c > p), step k + 1
+//!   takes c < p.
+//!
+//! After sweep 0, a sweep reads the tiles on one side of the diagonal and the diagonal:
+//! (P² + P) / 2 of the P² tiles. A row panel is finished (`x = (1−α) x + α tanh(acc)`) as soon
+//! as its finishing step has taken its last tile.
+//!
+//! # The order of the sums
+//!
+//! Each `(W x(t−1))_i` is still one chain of rounded multiplies and adds, started from the
+//! input term `W_in,i0 + W_in,i1 u_1 + …` (in that order). Steps 0 and all odd steps add the
+//! columns in ascending order, j = 0 … N−1, as [`crate::kernel`] does. Even steps t ≥ 2 add
+//! the column panels after row i's own panel first (ascending), then those from 0 up to and
+//! including its own (ascending): the same terms, rotated. So results differ from the
+//! one-step product's in the last bits, and are the same on every CPU and for every thread
+//! count (the order is fixed; no fused multiply–add).
+
+use crate::activation::Activation;
+use crate::kernel::{Kernel, PANEL};
+
+/// One module's run: eq. 2.1 from x(−1) = 0 over `steps` steps.
+#[derive(Debug, Clone, Copy)]
+pub struct Run<'a, T> {
+    /// N.
+    pub n: usize,
+    /// W in the row panels of [`crate::kernel`] (already rescaled).
+    pub w: &'a [T],
+    /// `W_in`, N × (1 + D), row-major (column 0 multiplies the constant 1).
+    pub w_in: &'a [T],
+    /// D.
+    pub inputs: usize,
+    /// The leak α.
+    pub a: T,
+    /// `1 − α`.
+    pub b: T,
+    /// The unit whose x(t) is returned.
+    pub readout: usize,
+    /// Steps.
+    pub steps: usize,
+    /// u(t), `steps` × D, row-major.
+    pub u: &'a [T],
+}
+
+impl<T: Activation> Run<'_, T> {
+    /// The readout unit's x(t) at every step, on the fastest kernel.
+    pub fn readout(&self) -> Vec<T> {
+        self.readout_with(Kernel::best())
+    }
+
+    /// [`Run::readout`] on a given kernel (one this CPU does not run falls back to the
+    /// portable one; all give the same bits).
+    pub fn readout_with(&self, kernel: Kernel) -> Vec<T> {
+        crate::kernel::dispatch!(kernel, run_avx512, run_avx2, run_portable, (self))
+    }
+}
+
+crate::kernel::target_wrappers!(run_avx512, run_avx2 => run_portable
+    <T: Activation>(r: &Run<'_, T>) -> Vec<T>);
+
+/// Which way a sweep goes and which tiles each of its two steps takes.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Sweep {
+    /// Sweep 0: the finishing step takes every tile.
+    First,
+    /// Down: finishing c ≥ p, leading c > p.
+    Down,
+    /// Up: finishing c ≤ p, leading c < p.
+    Up,
+}
+
+#[inline(always)]
+fn run_portable<T: Activation>(r: &Run<'_, T>) -> Vec<T> {
+    let Run { n, w, w_in, inputs, a, b, readout, steps, u } = *r;
+    assert_eq!(u.len(), steps * inputs, "inputs do not match {steps} steps of {inputs}");
+    if n == 0 || steps == 0 {
+        return Vec::new();
+    }
+    assert!(readout < n, "readout unit {readout} outside {n} neurons");
+    let panels = n.div_ceil(PANEL);
+    let len = panels * PANEL;
+    assert_eq!(w.len(), len * n, "panel data does not match {n} neurons");
+    assert_eq!(w_in.len(), n * (1 + inputs), "input weights do not match {n} neurons");
+    let stride = n * PANEL;
+    let mut x_prev = vec![T::default(); len]; // x(k − 1), read by the finishing step
+    let mut x_cur = vec![T::default(); len]; // x(k), written panel by panel
+    let mut acc_fin = vec![T::default(); len]; // step k's sums
+    let mut acc_lead = vec![T::default(); len]; // step k + 1's sums
+    input_term(w_in, inputs, &u[..inputs], &mut acc_fin[..n]);
+    let mut out = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let lead = k + 1 < steps;
+        if lead {
+            input_term(w_in, inputs, &u[(k + 1) * inputs..(k + 2) * inputs], &mut acc_lead[..n]);
+        }
+        let sweep = match k {
+            0 => Sweep::First,
+            _ if k % 2 == 1 => Sweep::Down,
+            _ => Sweep::Up,
+        };
+        for step in 0..panels {
+            let p = if sweep == Sweep::Down { panels - 1 - step } else { step };
+            let data = &w[p * stride..(p + 1) * stride];
+            let rows = p * PANEL..(p + 1) * PANEL;
+            let mut fin: [T; PANEL] = acc_fin[rows.clone()].try_into().expect("a panel");
+            let mut ld: [T; PANEL] = acc_lead[rows.clone()].try_into().expect("a panel");
+            // Column ranges: [own, after) is row panel p's own column panel.
+            let own = p * PANEL;
+            let after = (own + PANEL).min(n);
+            match sweep {
+                Sweep::First => {
+                    both(data, 0, own, &x_prev, &x_cur, &mut fin, &mut ld, lead);
+                    one(data, own, n, &x_prev, &mut fin);
+                }
+                Sweep::Down => {
+                    one(data, own, after, &x_prev, &mut fin);
+                    both(data, after, n, &x_prev, &x_cur, &mut fin, &mut ld, lead);
+                }
+                Sweep::Up => {
+                    both(data, 0, own, &x_prev, &x_cur, &mut fin, &mut ld, lead);
+                    one(data, own, after, &x_prev, &mut fin);
+                }
+            }
+            acc_lead[rows.clone()].copy_from_slice(&ld);
+            // Step k's rows of panel p are complete: x(k) = b x(k−1) + a tanh(acc).
+            for r in own..after {
+                x_cur[r] = b * x_prev[r] + a * fin[r - own].tanh_of();
+            }
+        }
+        out.push(x_cur[readout]);
+        std::mem::swap(&mut x_prev, &mut x_cur);
+        std::mem::swap(&mut acc_fin, &mut acc_lead);
+    }
+    out
+}
+
+/// `acc_i = W_in,i0 + W_in,i1 u_1 + …` (in that order) for every row i.
+#[inline(always)]
+fn input_term<T: Activation>(w_in: &[T], inputs: usize, u: &[T], acc: &mut [T]) {
+    for (i, s) in acc.iter_mut().enumerate() {
+        let row = &w_in[i * (1 + inputs)..(i + 1) * (1 + inputs)];
+        let mut v = row[0];
+        for (&wk, &uk) in row[1..].iter().zip(u) {
+            v = v + wk * uk;
+        }
+        *s = v;
+    }
+}
+
+/// `acc += W[panel rows, j] x_j` for j in `from..to` (ascending), one step.
+#[inline(always)]
+fn one<T: Activation>(data: &[T], from: usize, to: usize, x: &[T], acc: &mut [T; PANEL]) {
+    if from >= to {
+        return;
+    }
+    // Local copies of the sums, so that they live in registers through the loop.
+    let mut a = *acc;
+    let cols = data[from * PANEL..to * PANEL].chunks_exact(PANEL);
+    for (col, &xj) in cols.zip(&x[from..to]) {
+        for (s, &wv) in a.iter_mut().zip(col) {
+            *s = *s + wv * xj;
+        }
+    }
+    *acc = a;
+}
+
+/// [`one`] for the finishing step (on `xf`) and, when `lead`, the leading one (on `xl`) from
+/// the same loads: two independent chains per row.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn both<T: Activation>(
+    data: &[T],
+    from: usize,
+    to: usize,
+    xf: &[T],
+    xl: &[T],
+    fin: &mut [T; PANEL],
+    ld: &mut [T; PANEL],
+    lead: bool,
+) {
+    if !lead {
+        one(data, from, to, xf, fin);
+        return;
+    }
+    if from >= to {
+        return;
+    }
+    let (mut af, mut al) = (*fin, *ld);
+    let cols = data[from * PANEL..to * PANEL].chunks_exact(PANEL);
+    for ((col, &f), &l) in cols.zip(&xf[from..to]).zip(&xl[from..to]) {
+        for ((sf, sl), &wv) in af.iter_mut().zip(al.iter_mut()).zip(col) {
+            *sf = *sf + wv * f;
+            *sl = *sl + wv * l;
+        }
+    }
+    (*fin, *ld) = (af, al);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::activation::tanh;
+    use crate::kernel::Panels;
+    use rand::RngExt as _;
+
+    /// Eq. 2.1 written out scalar, each step's sum for row i in the order of the module docs.
+    fn reference(n: usize, w: &[f64], w_in: &[f64], d: usize, alpha: f64, u: &[f64]) -> Vec<Vec<f64>> {
+        let steps = u.len() / d;
+        let mut x = vec![0.0; n];
+        let mut all = Vec::new();
+        for t in 0..steps {
+            let mut next = vec![0.0; n];
+            for i in 0..n {
+                let row = &w_in[i * (1 + d)..(i + 1) * (1 + d)];
+                let mut s = row[0];
+                for k in 0..d {
+                    s += row[1 + k] * u[t * d + k];
+                }
+                let own = (i / PANEL) * PANEL;
+                let after = (own + PANEL).min(n);
+                let order: Vec<usize> = if t >= 2 && t % 2 == 0 {
+                    (after..n).chain(0..after).collect()
+                } else {
+                    (0..n).collect()
+                };
+                for j in order {
+                    s += w[i * n + j] * x[j];
+                }
+                next[i] = (1.0 - alpha) * x[i] + alpha * tanh(s);
+            }
+            x = next;
+            all.push(x.clone());
+        }
+        all
+    }
+
+    #[test]
+    fn every_unit_follows_the_documented_order_bit_for_bit() {
+        let mut rng = purkinje_core::seed::rng(3);
+        for (n, d, steps) in [(1, 1, 5), (5, 2, 7), (16, 1, 6), (17, 3, 9), (40, 2, 8), (100, 1, 11), (161, 6, 10)] {
+            let w: Vec<f64> = (0..n * n).map(|_| (rng.random::<f64>() - 0.5) * 0.3).collect();
+            let w_in: Vec<f64> = (0..n * (1 + d)).map(|_| rng.random::<f64>() - 0.5).collect();
+            let u: Vec<f64> = (0..steps * d).map(|_| rng.random::<f64>() * 2.0 - 1.0).collect();
+            let want = reference(n, &w, &w_in, d, 0.5, &u);
+            let p = Panels::from_rows(n, &w, |v| v);
+            for readout in [0, n / 2, n - 1] {
+                for kernel in Kernel::available() {
+                    let run = Run {
+                        n,
+                        w: p.as_slice(),
+                        w_in: &w_in,
+                        inputs: d,
+                        a: 0.5,
+                        b: 0.5,
+                        readout,
+                        steps,
+                        u: &u,
+                    };
+                    let got = run.readout_with(kernel);
+                    let expect: Vec<u64> = want.iter().map(|x| x[readout].to_bits()).collect();
+                    let got: Vec<u64> = got.iter().map(|v: &f64| v.to_bits()).collect();
+                    assert_eq!(got, expect, "n = {n}, d = {d}, readout {readout}, {kernel:?}");
+                }
+            }
+        }
+    }
+}
