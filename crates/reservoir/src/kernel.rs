@@ -322,7 +322,8 @@ fn block_acc<T: Lane, const G: usize, const R: usize>(
     tacc[..tail_rows].copy_from_slice(&y[tail_row..tail_row + tail_rows]);
     for (j, &xj) in x[..n].iter().enumerate() {
         for (a, p) in acc.iter_mut().zip(&panels) {
-            let col: &[T; PANEL] = p[j * PANEL..(j + 1) * PANEL].try_into().expect("a panel column");
+            let col: &[T; PANEL] =
+                p[j * PANEL..(j + 1) * PANEL].try_into().expect("a panel column");
             for (s, &w) in a.iter_mut().zip(col) {
                 *s = *s + w * xj;
             }

@@ -148,15 +148,7 @@ pub fn arnoldi_radius_with(
         // cancelled more than 1 − 1/√2 of w's norm (the DGKS criterion).
         let mut before = dot(&w, &w).sqrt();
         for pass in 0..2 {
-            let basis = &v[..(j + 1) * n];
-            for (c, vk) in coef.iter_mut().zip(basis.chunks_exact(n)) {
-                *c = dot(vk, &w);
-            }
-            for (c, vk) in coef[..=j].iter().zip(basis.chunks_exact(n)) {
-                for (wi, &vi) in w.iter_mut().zip(vk) {
-                    *wi -= c * vi;
-                }
-            }
+            project(&v[..(j + 1) * n], n, &mut w, &mut coef[..=j]);
             for (k, c) in coef[..=j].iter().enumerate() {
                 h[k * hc + j] += c;
             }
@@ -295,6 +287,68 @@ struct Refined {
     theta: C,
     /// |y_m| of its unit Ritz vector y.
     y_last: f64,
+}
+
+/// One pass of classical Gram–Schmidt: `coef_k = v_kᵀ w` for every row v_k of `basis` (N
+/// values each), then `w ← w − Σ_k coef_k v_k` (k ascending for each entry), on the fastest
+/// kernel. The dot products go four basis vectors at a time, each summed exactly as [`dot`]
+/// sums it, so the bits are [`dot`]'s whatever the kernel.
+fn project(basis: &[f64], n: usize, w: &mut [f64], coef: &mut [f64]) {
+    crate::kernel::dispatch!(
+        crate::kernel::Kernel::best(),
+        project_avx512,
+        project_avx2,
+        project_portable,
+        (basis, n, w, coef)
+    )
+}
+
+crate::kernel::target_wrappers!(project_avx512, project_avx2 => project_portable
+    (basis: &[f64], n: usize, w: &mut [f64], coef: &mut [f64]));
+
+#[inline(always)]
+fn project_portable(basis: &[f64], n: usize, w: &mut [f64], coef: &mut [f64]) {
+    let w_ro: &[f64] = w;
+    let mut rows = basis.chunks_exact(n);
+    let mut cs = coef.chunks_exact_mut(4);
+    for c4 in &mut cs {
+        let v: [&[f64]; 4] = std::array::from_fn(|_| rows.next().expect("a basis vector"));
+        c4.copy_from_slice(&dots4(v, w_ro));
+    }
+    for (c, vk) in cs.into_remainder().iter_mut().zip(rows) {
+        *c = dot(vk, w_ro);
+    }
+    for (c, vk) in coef.iter().zip(basis.chunks_exact(n)) {
+        for (wi, &vi) in w.iter_mut().zip(vk) {
+            *wi -= c * vi;
+        }
+    }
+}
+
+/// [`dot`] of four vectors with `b`, side by side (each the same operations in the same
+/// order as [`dot`]).
+#[inline(always)]
+fn dots4(a: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
+    let n = b.len();
+    let whole = n - n % 4;
+    let mut s = [[0.0f64; 4]; 4];
+    for i in (0..whole).step_by(4) {
+        let y: &[f64; 4] = b[i..i + 4].try_into().expect("four values");
+        for (sv, av) in s.iter_mut().zip(&a) {
+            let x: &[f64; 4] = av[i..i + 4].try_into().expect("four values");
+            for l in 0..4 {
+                sv[l] += x[l] * y[l];
+            }
+        }
+    }
+    std::array::from_fn(|v| {
+        let sv = s[v];
+        let mut t = (sv[0] + sv[1]) + (sv[2] + sv[3]);
+        for (x, y) in a[v][whole..n].iter().zip(&b[whole..n]) {
+            t += x * y;
+        }
+        t
+    })
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -446,6 +500,30 @@ fn rayleigh_refine(m: usize, hm: &[f64], start: C) -> Option<Refined> {
 mod tests {
     use super::*;
     use rand::RngExt as _;
+
+    #[test]
+    fn projection_is_the_one_dot_at_a_time_pass_bit_for_bit() {
+        let mut rng = purkinje_core::seed::rng(11);
+        for (n, m) in [(1, 1), (3, 2), (7, 5), (100, 1), (100, 4), (100, 9), (101, 56), (1000, 13)]
+        {
+            let basis: Vec<f64> = (0..n * m).map(|_| rng.random::<f64>() - 0.5).collect();
+            let w0: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
+            // The pass as Arnoldi wrote it before: one dot at a time, then the updates.
+            let mut want_w = w0.clone();
+            let want_c: Vec<f64> = basis.chunks_exact(n).map(|vk| dot(vk, &w0)).collect();
+            for (c, vk) in want_c.iter().zip(basis.chunks_exact(n)) {
+                for (wi, &vi) in want_w.iter_mut().zip(vk) {
+                    *wi -= c * vi;
+                }
+            }
+            let mut w = w0.clone();
+            let mut coef = vec![0.0; m];
+            project(&basis, n, &mut w, &mut coef);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&coef), bits(&want_c), "coefficients, n = {n}, m = {m}");
+            assert_eq!(bits(&w), bits(&want_w), "w, n = {n}, m = {m}");
+        }
+    }
 
     fn random(n: usize, seed: u64, p: f64) -> Vec<f64> {
         let mut rng = purkinje_core::seed::rng(seed);

@@ -12,7 +12,10 @@
 //! modules that differ only in their input dimension share `W`, ρ(W) and the readout unit.
 //! `W` is rescaled by `g / ρ(W)` with ρ the exact spectral radius ([`crate::eigen`]) and kept
 //! in row panels for the update's matrix–vector product ([`crate::kernel`]); tanh is
-//! [`crate::activation::tanh`] (the same bits on every machine, within 1.35 ulp).
+//! [`crate::activation::tanh`] (the same bits on every machine, within 1.35 ulp). A whole run
+//! ([`EsnModule::run_readout`], the ESN ensemble's) takes two steps per pass over W
+//! ([`crate::pipeline`]); a single [`EsnModule::step`] (reBASICS's candidates, which decide
+//! after every step) adds its terms in ascending order.
 
 use rand::RngExt as _;
 
@@ -188,7 +191,7 @@ impl EsnModule {
         steps: usize,
         mut input: impl FnMut(usize) -> Vec<f64>,
     ) -> Vec<f64> {
-        let u: Vec<f32> = (0..steps).flat_map(|t| input(t).into_iter().map(|v| v as f32)).collect();
+        let u: Vec<f32> = inputs_of(steps, self.inputs, &mut input).map(|v| v as f32).collect();
         let a = self.leak as f32;
         let run = Run {
             n: self.neurons,
@@ -205,7 +208,7 @@ impl EsnModule {
     }
 
     fn run_readout_f64(&self, steps: usize, mut input: impl FnMut(usize) -> Vec<f64>) -> Vec<f64> {
-        let u: Vec<f64> = (0..steps).flat_map(&mut input).collect();
+        let u: Vec<f64> = inputs_of(steps, self.inputs, &mut input).collect();
         let a = self.leak;
         let run = Run {
             n: self.neurons,
@@ -220,6 +223,16 @@ impl EsnModule {
         };
         run.readout()
     }
+}
+
+/// u(0), u(1), … one after the other, D values each (as [`EsnModule::step`] reads them: values
+/// past D ignored, missing ones 0).
+fn inputs_of(
+    steps: usize,
+    d: usize,
+    input: &mut impl FnMut(usize) -> Vec<f64>,
+) -> impl Iterator<Item = f64> {
+    (0..steps).flat_map(move |t| input(t).into_iter().chain(std::iter::repeat(0.0)).take(d))
 }
 
 /// `W_in`: N × (1 + D) row-major, U(−0.5, 0.5).

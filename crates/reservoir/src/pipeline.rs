@@ -72,16 +72,105 @@ impl<T: Activation> Run<'_, T> {
     /// [`Run::readout`] on a given kernel (one this CPU does not run falls back to the
     /// portable one; all give the same bits).
     pub fn readout_with(&self, kernel: Kernel) -> Vec<T> {
-        crate::kernel::dispatch!(kernel, run_avx512, run_avx2, run_portable, (self))
+        assert!(self.n == 0 || self.readout < self.n, "readout unit outside the module");
+        let mut stepper = Stepper::new(*self, kernel);
+        let mut out = Vec::with_capacity(self.steps);
+        while let Some(x) = stepper.advance() {
+            out.push(x[self.readout]);
+        }
+        out
     }
 }
 
-crate::kernel::target_wrappers!(run_avx512, run_avx2 => run_portable
-    <T: Activation>(r: &Run<'_, T>) -> Vec<T>);
+/// A [`Run`] step by step: [`Stepper::advance`] finishes the next step (one sweep, which
+/// also starts the step after it) and gives its state, so a caller can stop after any step.
+#[derive(Debug, Clone)]
+pub struct Stepper<'a, T> {
+    run: Run<'a, T>,
+    kernel: Kernel,
+    /// The next step to finish.
+    k: usize,
+    /// x(k − 1): read by the finishing step; after a sweep, the state it finished.
+    x_prev: Vec<T>,
+    /// x(k), written panel by panel during the sweep.
+    x_cur: Vec<T>,
+    /// Step k's sums and step k + 1's.
+    acc_fin: Vec<T>,
+    acc_lead: Vec<T>,
+}
+
+impl<'a, T: Activation> Stepper<'a, T> {
+    /// Ready to finish step 0 (x(−1) = 0). Panics if the slices do not match the sizes.
+    pub fn new(run: Run<'a, T>, kernel: Kernel) -> Self {
+        let Run { n, w, w_in, inputs, steps, u, .. } = run;
+        assert_eq!(u.len(), steps * inputs, "inputs do not match {steps} steps of {inputs}");
+        let len = n.div_ceil(PANEL) * PANEL;
+        assert_eq!(w.len(), len * n, "panel data does not match {n} neurons");
+        assert_eq!(w_in.len(), n * (1 + inputs), "input weights do not match {n} neurons");
+        let mut acc_fin = vec![T::default(); len];
+        if steps > 0 {
+            input_term(w_in, inputs, &u[..inputs], &mut acc_fin[..n]);
+        }
+        let zeros = vec![T::default(); len];
+        Self {
+            run,
+            kernel,
+            k: 0,
+            x_prev: zeros.clone(),
+            x_cur: zeros.clone(),
+            acc_fin,
+            acc_lead: zeros,
+        }
+    }
+
+    /// Finishes the next step t and returns x(t) (N values), or `None` after the last step.
+    pub fn advance(&mut self) -> Option<&[T]> {
+        let Run { n, w_in, inputs, steps, u, .. } = self.run;
+        let k = self.k;
+        if k >= steps || n == 0 {
+            return None;
+        }
+        if k + 1 < steps {
+            let next = &u[(k + 1) * inputs..(k + 2) * inputs];
+            input_term(w_in, inputs, next, &mut self.acc_lead[..n]);
+        }
+        let mut s = Sweep {
+            run: &self.run,
+            k,
+            x_prev: &self.x_prev,
+            x_cur: &mut self.x_cur,
+            acc_fin: &mut self.acc_fin,
+            acc_lead: &mut self.acc_lead,
+        };
+        sweep(self.kernel, &mut s);
+        std::mem::swap(&mut self.x_prev, &mut self.x_cur);
+        std::mem::swap(&mut self.acc_fin, &mut self.acc_lead);
+        self.k += 1;
+        Some(&self.x_prev[..n])
+    }
+}
+
+/// One sweep's inputs and outputs.
+struct Sweep<'s, 'a, T> {
+    run: &'s Run<'a, T>,
+    k: usize,
+    x_prev: &'s [T],
+    x_cur: &'s mut [T],
+    acc_fin: &'s mut [T],
+    acc_lead: &'s mut [T],
+}
+
+/// [`sweep_portable`] on `kernel`.
+fn sweep<T: Activation>(kernel: Kernel, s: &mut Sweep<'_, '_, T>) {
+    crate::kernel::dispatch!(kernel, sweep_avx512, sweep_avx2, sweep_portable, (s))
+}
+
+crate::kernel::target_wrappers!(sweep_avx512, sweep_avx2 => sweep_portable
+    <T: Activation>(s: &mut Sweep<'_, '_, T>));
 
 /// Which way a sweep goes and which tiles each of its two steps takes.
 #[derive(Clone, Copy, PartialEq, Eq)]
-enum Sweep {
+enum Direction {
     /// Sweep 0: the finishing step takes every tile.
     First,
     /// Down: finishing c ≥ p, leading c > p.
@@ -90,69 +179,49 @@ enum Sweep {
     Up,
 }
 
+/// Sweep k (module docs): finishes step k into `x_cur` and adds step k + 1's terms it can.
 #[inline(always)]
-fn run_portable<T: Activation>(r: &Run<'_, T>) -> Vec<T> {
-    let Run { n, w, w_in, inputs, a, b, readout, steps, u } = *r;
-    assert_eq!(u.len(), steps * inputs, "inputs do not match {steps} steps of {inputs}");
-    if n == 0 || steps == 0 {
-        return Vec::new();
-    }
-    assert!(readout < n, "readout unit {readout} outside {n} neurons");
+fn sweep_portable<T: Activation>(s: &mut Sweep<'_, '_, T>) {
+    let Run { n, w, a, b, steps, .. } = *s.run;
+    let k = s.k;
     let panels = n.div_ceil(PANEL);
-    let len = panels * PANEL;
-    assert_eq!(w.len(), len * n, "panel data does not match {n} neurons");
-    assert_eq!(w_in.len(), n * (1 + inputs), "input weights do not match {n} neurons");
     let stride = n * PANEL;
-    let mut x_prev = vec![T::default(); len]; // x(k − 1), read by the finishing step
-    let mut x_cur = vec![T::default(); len]; // x(k), written panel by panel
-    let mut acc_fin = vec![T::default(); len]; // step k's sums
-    let mut acc_lead = vec![T::default(); len]; // step k + 1's sums
-    input_term(w_in, inputs, &u[..inputs], &mut acc_fin[..n]);
-    let mut out = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let lead = k + 1 < steps;
-        if lead {
-            input_term(w_in, inputs, &u[(k + 1) * inputs..(k + 2) * inputs], &mut acc_lead[..n]);
-        }
-        let sweep = match k {
-            0 => Sweep::First,
-            _ if k % 2 == 1 => Sweep::Down,
-            _ => Sweep::Up,
-        };
-        for step in 0..panels {
-            let p = if sweep == Sweep::Down { panels - 1 - step } else { step };
-            let data = &w[p * stride..(p + 1) * stride];
-            let rows = p * PANEL..(p + 1) * PANEL;
-            let mut fin: [T; PANEL] = acc_fin[rows.clone()].try_into().expect("a panel");
-            let mut ld: [T; PANEL] = acc_lead[rows.clone()].try_into().expect("a panel");
-            // Column ranges: [own, after) is row panel p's own column panel.
-            let own = p * PANEL;
-            let after = (own + PANEL).min(n);
-            match sweep {
-                Sweep::First => {
-                    both(data, 0, own, &x_prev, &x_cur, &mut fin, &mut ld, lead);
-                    one(data, own, n, &x_prev, &mut fin);
-                }
-                Sweep::Down => {
-                    one(data, own, after, &x_prev, &mut fin);
-                    both(data, after, n, &x_prev, &x_cur, &mut fin, &mut ld, lead);
-                }
-                Sweep::Up => {
-                    both(data, 0, own, &x_prev, &x_cur, &mut fin, &mut ld, lead);
-                    one(data, own, after, &x_prev, &mut fin);
-                }
+    let lead = k + 1 < steps;
+    let direction = match k {
+        0 => Direction::First,
+        _ if k % 2 == 1 => Direction::Down,
+        _ => Direction::Up,
+    };
+    let (x_prev, x_cur) = (s.x_prev, &mut *s.x_cur);
+    for step in 0..panels {
+        let p = if direction == Direction::Down { panels - 1 - step } else { step };
+        let data = &w[p * stride..(p + 1) * stride];
+        let rows = p * PANEL..(p + 1) * PANEL;
+        let mut fin: [T; PANEL] = s.acc_fin[rows.clone()].try_into().expect("a panel");
+        let mut ld: [T; PANEL] = s.acc_lead[rows.clone()].try_into().expect("a panel");
+        // Column ranges: [own, after) is row panel p's own column panel.
+        let own = p * PANEL;
+        let after = (own + PANEL).min(n);
+        match direction {
+            Direction::First => {
+                both(data, 0, own, x_prev, x_cur, &mut fin, &mut ld, lead);
+                one(data, own, n, x_prev, &mut fin);
             }
-            acc_lead[rows.clone()].copy_from_slice(&ld);
-            // Step k's rows of panel p are complete: x(k) = b x(k−1) + a tanh(acc).
-            for r in own..after {
-                x_cur[r] = b * x_prev[r] + a * fin[r - own].tanh_of();
+            Direction::Down => {
+                one(data, own, after, x_prev, &mut fin);
+                both(data, after, n, x_prev, x_cur, &mut fin, &mut ld, lead);
+            }
+            Direction::Up => {
+                both(data, 0, own, x_prev, x_cur, &mut fin, &mut ld, lead);
+                one(data, own, after, x_prev, &mut fin);
             }
         }
-        out.push(x_cur[readout]);
-        std::mem::swap(&mut x_prev, &mut x_cur);
-        std::mem::swap(&mut acc_fin, &mut acc_lead);
+        s.acc_lead[rows].copy_from_slice(&ld);
+        // Step k's rows of panel p are complete: x(k) = b x(k−1) + a tanh(acc).
+        for r in own..after {
+            x_cur[r] = b * x_prev[r] + a * fin[r - own].tanh_of();
+        }
     }
-    out
 }
 
 /// `acc_i = W_in,i0 + W_in,i1 u_1 + …` (in that order) for every row i.
@@ -225,7 +294,14 @@ mod tests {
     use rand::RngExt as _;
 
     /// Eq. 2.1 written out scalar, each step's sum for row i in the order of the module docs.
-    fn reference(n: usize, w: &[f64], w_in: &[f64], d: usize, alpha: f64, u: &[f64]) -> Vec<Vec<f64>> {
+    fn reference(
+        n: usize,
+        w: &[f64],
+        w_in: &[f64],
+        d: usize,
+        alpha: f64,
+        u: &[f64],
+    ) -> Vec<Vec<f64>> {
         let steps = u.len() / d;
         let mut x = vec![0.0; n];
         let mut all = Vec::new();
@@ -258,7 +334,9 @@ mod tests {
     #[test]
     fn every_unit_follows_the_documented_order_bit_for_bit() {
         let mut rng = purkinje_core::seed::rng(3);
-        for (n, d, steps) in [(1, 1, 5), (5, 2, 7), (16, 1, 6), (17, 3, 9), (40, 2, 8), (100, 1, 11), (161, 6, 10)] {
+        for (n, d, steps) in
+            [(1, 1, 5), (5, 2, 7), (16, 1, 6), (17, 3, 9), (40, 2, 8), (100, 1, 11), (161, 6, 10)]
+        {
             let w: Vec<f64> = (0..n * n).map(|_| (rng.random::<f64>() - 0.5) * 0.3).collect();
             let w_in: Vec<f64> = (0..n * (1 + d)).map(|_| rng.random::<f64>() - 0.5).collect();
             let u: Vec<f64> = (0..steps * d).map(|_| rng.random::<f64>() * 2.0 - 1.0).collect();
