@@ -88,12 +88,17 @@ pub trait Lane:
     /// Panels a product runs side by side (twelve AVX2 registers of f64 partial sums, eight of
     /// f32).
     const GROUP: usize;
+    /// Panels a block of [`crate::pipeline`]'s sweeps spans (1 or 2: eight AVX2 registers of
+    /// partial sums for its two steps).
+    const PIPELINE_PANELS: usize;
 }
 impl Lane for f64 {
     const GROUP: usize = 3;
+    const PIPELINE_PANELS: usize = 1;
 }
 impl Lane for f32 {
     const GROUP: usize = 4;
+    const PIPELINE_PANELS: usize = 2;
 }
 
 /// Which kernel runs the product (see the module docs: all give the same bits).

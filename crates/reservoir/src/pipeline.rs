@@ -182,45 +182,68 @@ enum Direction {
 /// Sweep k (module docs): finishes step k into `x_cur` and adds step k + 1's terms it can.
 #[inline(always)]
 fn sweep_portable<T: Activation>(s: &mut Sweep<'_, '_, T>) {
-    let Run { n, w, a, b, steps, .. } = *s.run;
-    let k = s.k;
+    let n = s.run.n;
     let panels = n.div_ceil(PANEL);
-    let stride = n * PANEL;
-    let lead = k + 1 < steps;
-    let direction = match k {
+    let per = T::PIPELINE_PANELS;
+    let blocks = panels.div_ceil(per);
+    let direction = match s.k {
         0 => Direction::First,
-        _ if k % 2 == 1 => Direction::Down,
+        _ if s.k % 2 == 1 => Direction::Down,
         _ => Direction::Up,
     };
+    for step in 0..blocks {
+        let q = if direction == Direction::Down { blocks - 1 - step } else { step };
+        let first = q * per;
+        match (per, panels - first) {
+            (2, 2..) => block::<T, 2>(s, direction, first),
+            _ => block::<T, 1>(s, direction, first),
+        }
+    }
+}
+
+/// Sweep `s`'s work on the block of `R` row panels from panel `first` on.
+#[inline(always)]
+fn block<T: Activation, const R: usize>(
+    s: &mut Sweep<'_, '_, T>,
+    direction: Direction,
+    first: usize,
+) {
+    let Run { n, w, a, b, steps, .. } = *s.run;
+    let lead = s.k + 1 < steps;
+    let stride = n * PANEL;
+    let data: [&[T]; R] =
+        std::array::from_fn(|g| &w[(first + g) * stride..(first + g + 1) * stride]);
+    let rows = first * PANEL..(first + R) * PANEL;
+    let load = |acc: &[T]| -> [[T; PANEL]; R] {
+        std::array::from_fn(|g| acc[rows.start + g * PANEL..][..PANEL].try_into().expect("a panel"))
+    };
+    let mut fin = load(s.acc_fin);
+    let mut ld = load(s.acc_lead);
+    // Column ranges: [own, after) is the block's own columns.
+    let own = rows.start;
+    let after = rows.end.min(n);
     let (x_prev, x_cur) = (s.x_prev, &mut *s.x_cur);
-    for step in 0..panels {
-        let p = if direction == Direction::Down { panels - 1 - step } else { step };
-        let data = &w[p * stride..(p + 1) * stride];
-        let rows = p * PANEL..(p + 1) * PANEL;
-        let mut fin: [T; PANEL] = s.acc_fin[rows.clone()].try_into().expect("a panel");
-        let mut ld: [T; PANEL] = s.acc_lead[rows.clone()].try_into().expect("a panel");
-        // Column ranges: [own, after) is row panel p's own column panel.
-        let own = p * PANEL;
-        let after = (own + PANEL).min(n);
-        match direction {
-            Direction::First => {
-                both(data, 0, own, x_prev, x_cur, &mut fin, &mut ld, lead);
-                one(data, own, n, x_prev, &mut fin);
-            }
-            Direction::Down => {
-                one(data, own, after, x_prev, &mut fin);
-                both(data, after, n, x_prev, x_cur, &mut fin, &mut ld, lead);
-            }
-            Direction::Up => {
-                both(data, 0, own, x_prev, x_cur, &mut fin, &mut ld, lead);
-                one(data, own, after, x_prev, &mut fin);
-            }
+    match direction {
+        Direction::First => {
+            both(data, 0, own, x_prev, x_cur, &mut fin, &mut ld, lead);
+            one(data, own, n, x_prev, &mut fin);
         }
-        s.acc_lead[rows].copy_from_slice(&ld);
-        // Step k's rows of panel p are complete: x(k) = b x(k−1) + a tanh(acc).
-        for r in own..after {
-            x_cur[r] = b * x_prev[r] + a * fin[r - own].tanh_of();
+        Direction::Down => {
+            one(data, own, after, x_prev, &mut fin);
+            both(data, after, n, x_prev, x_cur, &mut fin, &mut ld, lead);
         }
+        Direction::Up => {
+            both(data, 0, own, x_prev, x_cur, &mut fin, &mut ld, lead);
+            one(data, own, after, x_prev, &mut fin);
+        }
+    }
+    for (g, l) in ld.iter().enumerate() {
+        s.acc_lead[own + g * PANEL..own + (g + 1) * PANEL].copy_from_slice(l);
+    }
+    // Step k's rows of the block are complete: x(k) = b x(k−1) + a tanh(acc).
+    for r in own..after {
+        let t = fin[(r - own) / PANEL][(r - own) % PANEL];
+        x_cur[r] = b * x_prev[r] + a * t.tanh_of();
     }
 }
 
@@ -237,35 +260,46 @@ fn input_term<T: Activation>(w_in: &[T], inputs: usize, u: &[T], acc: &mut [T]) 
     }
 }
 
-/// `acc += W[panel rows, j] x_j` for j in `from..to` (ascending), one step.
+/// `acc += W[block rows, j] x_j` for j in `from..to` (ascending), one step.
 #[inline(always)]
-fn one<T: Activation>(data: &[T], from: usize, to: usize, x: &[T], acc: &mut [T; PANEL]) {
+fn one<T: Activation, const R: usize>(
+    data: [&[T]; R],
+    from: usize,
+    to: usize,
+    x: &[T],
+    acc: &mut [[T; PANEL]; R],
+) {
     if from >= to {
         return;
     }
     // Local copies of the sums, so that they live in registers through the loop.
-    let mut a = *acc;
-    let cols = data[from * PANEL..to * PANEL].chunks_exact(PANEL);
-    for (col, &xj) in cols.zip(&x[from..to]) {
-        for (s, &wv) in a.iter_mut().zip(col) {
-            *s = *s + wv * xj;
+    let mut sums = *acc;
+    let cols: [_; R] =
+        std::array::from_fn(|g| data[g][from * PANEL..to * PANEL].chunks_exact(PANEL));
+    let mut cols = cols;
+    for &xj in &x[from..to] {
+        for (a, c) in sums.iter_mut().zip(cols.iter_mut()) {
+            let col = c.next().expect("a panel column");
+            for (s, &wv) in a.iter_mut().zip(col) {
+                *s = *s + wv * xj;
+            }
         }
     }
-    *acc = a;
+    *acc = sums;
 }
 
 /// [`one`] for the finishing step (on `xf`) and, when `lead`, the leading one (on `xl`) from
 /// the same loads: two independent chains per row.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn both<T: Activation>(
-    data: &[T],
+fn both<T: Activation, const R: usize>(
+    data: [&[T]; R],
     from: usize,
     to: usize,
     xf: &[T],
     xl: &[T],
-    fin: &mut [T; PANEL],
-    ld: &mut [T; PANEL],
+    fin: &mut [[T; PANEL]; R],
+    ld: &mut [[T; PANEL]; R],
     lead: bool,
 ) {
     if !lead {
@@ -276,11 +310,15 @@ fn both<T: Activation>(
         return;
     }
     let (mut af, mut al) = (*fin, *ld);
-    let cols = data[from * PANEL..to * PANEL].chunks_exact(PANEL);
-    for ((col, &f), &l) in cols.zip(&xf[from..to]).zip(&xl[from..to]) {
-        for ((sf, sl), &wv) in af.iter_mut().zip(al.iter_mut()).zip(col) {
-            *sf = *sf + wv * f;
-            *sl = *sl + wv * l;
+    let mut cols: [_; R] =
+        std::array::from_fn(|g| data[g][from * PANEL..to * PANEL].chunks_exact(PANEL));
+    for (&f, &l) in xf[from..to].iter().zip(&xl[from..to]) {
+        for ((sf, sl), c) in af.iter_mut().zip(al.iter_mut()).zip(cols.iter_mut()) {
+            let col = c.next().expect("a panel column");
+            for ((a, b), &wv) in sf.iter_mut().zip(sl.iter_mut()).zip(col) {
+                *a = *a + wv * f;
+                *b = *b + wv * l;
+            }
         }
     }
     (*fin, *ld) = (af, al);
@@ -289,41 +327,43 @@ fn both<T: Activation>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::activation::tanh;
     use crate::kernel::Panels;
     use rand::RngExt as _;
 
-    /// Eq. 2.1 written out scalar, each step's sum for row i in the order of the module docs.
-    fn reference(
+    /// Eq. 2.1 written out scalar, each step's sum for row i in the order of the module docs
+    /// (blocks of `T::PIPELINE_PANELS` panels).
+    fn reference<T: Activation>(
         n: usize,
-        w: &[f64],
-        w_in: &[f64],
+        w: &[T],
+        w_in: &[T],
         d: usize,
-        alpha: f64,
-        u: &[f64],
-    ) -> Vec<Vec<f64>> {
+        a: T,
+        b: T,
+        u: &[T],
+    ) -> Vec<Vec<T>> {
+        let block = PANEL * T::PIPELINE_PANELS;
         let steps = u.len() / d;
-        let mut x = vec![0.0; n];
+        let mut x = vec![T::default(); n];
         let mut all = Vec::new();
         for t in 0..steps {
-            let mut next = vec![0.0; n];
+            let mut next = vec![T::default(); n];
             for i in 0..n {
                 let row = &w_in[i * (1 + d)..(i + 1) * (1 + d)];
                 let mut s = row[0];
                 for k in 0..d {
-                    s += row[1 + k] * u[t * d + k];
+                    s = s + row[1 + k] * u[t * d + k];
                 }
-                let own = (i / PANEL) * PANEL;
-                let after = (own + PANEL).min(n);
+                let own = (i / block) * block;
+                let after = (own + block).min(n);
                 let order: Vec<usize> = if t >= 2 && t % 2 == 0 {
                     (after..n).chain(0..after).collect()
                 } else {
                     (0..n).collect()
                 };
                 for j in order {
-                    s += w[i * n + j] * x[j];
+                    s = s + w[i * n + j] * x[j];
                 }
-                next[i] = (1.0 - alpha) * x[i] + alpha * tanh(s);
+                next[i] = b * x[i] + a * s.tanh_of();
             }
             x = next;
             all.push(x.clone());
@@ -331,16 +371,23 @@ mod tests {
         all
     }
 
-    #[test]
-    fn every_unit_follows_the_documented_order_bit_for_bit() {
+    fn check<T: Activation>(to: impl Fn(f64) -> T, bits: impl Fn(T) -> u64) {
         let mut rng = purkinje_core::seed::rng(3);
-        for (n, d, steps) in
-            [(1, 1, 5), (5, 2, 7), (16, 1, 6), (17, 3, 9), (40, 2, 8), (100, 1, 11), (161, 6, 10)]
-        {
-            let w: Vec<f64> = (0..n * n).map(|_| (rng.random::<f64>() - 0.5) * 0.3).collect();
-            let w_in: Vec<f64> = (0..n * (1 + d)).map(|_| rng.random::<f64>() - 0.5).collect();
-            let u: Vec<f64> = (0..steps * d).map(|_| rng.random::<f64>() * 2.0 - 1.0).collect();
-            let want = reference(n, &w, &w_in, d, 0.5, &u);
+        for (n, d, steps) in [
+            (1, 1, 5),
+            (5, 2, 7),
+            (16, 1, 6),
+            (17, 3, 9),
+            (40, 2, 8),
+            (48, 1, 7),
+            (100, 1, 11),
+            (161, 6, 10),
+        ] {
+            let w: Vec<T> = (0..n * n).map(|_| to((rng.random::<f64>() - 0.5) * 0.3)).collect();
+            let w_in: Vec<T> = (0..n * (1 + d)).map(|_| to(rng.random::<f64>() - 0.5)).collect();
+            let u: Vec<T> = (0..steps * d).map(|_| to(rng.random::<f64>() * 2.0 - 1.0)).collect();
+            let (a, b) = (to(0.5), to(0.5));
+            let want = reference(n, &w, &w_in, d, a, b, &u);
             let p = Panels::from_rows(n, &w, |v| v);
             for readout in [0, n / 2, n - 1] {
                 for kernel in Kernel::available() {
@@ -349,18 +396,54 @@ mod tests {
                         w: p.as_slice(),
                         w_in: &w_in,
                         inputs: d,
-                        a: 0.5,
-                        b: 0.5,
+                        a,
+                        b,
                         readout,
                         steps,
                         u: &u,
                     };
-                    let got = run.readout_with(kernel);
-                    let expect: Vec<u64> = want.iter().map(|x| x[readout].to_bits()).collect();
-                    let got: Vec<u64> = got.iter().map(|v: &f64| v.to_bits()).collect();
+                    let got: Vec<u64> = run.readout_with(kernel).into_iter().map(&bits).collect();
+                    let expect: Vec<u64> = want.iter().map(|x| bits(x[readout])).collect();
                     assert_eq!(got, expect, "n = {n}, d = {d}, readout {readout}, {kernel:?}");
                 }
             }
         }
+    }
+
+    #[test]
+    fn every_unit_follows_the_documented_order_bit_for_bit() {
+        check(|v| v, f64::to_bits);
+        check(|v| v as f32, |v: f32| u64::from(v.to_bits()));
+    }
+
+    #[test]
+    fn a_stepper_stops_when_asked_and_after_the_last_step() {
+        let n = 20;
+        let w: Vec<f64> = (0..n * n).map(|k| ((k as f64) * 0.618).fract() * 0.2 - 0.1).collect();
+        let w_in: Vec<f64> = (0..2 * n).map(|k| ((k as f64) * 0.377).fract() - 0.5).collect();
+        let u = vec![0.3; 4];
+        let p = Panels::from_rows(n, &w, |v| v);
+        let run = Run {
+            n,
+            w: p.as_slice(),
+            w_in: &w_in,
+            inputs: 1,
+            a: 0.5,
+            b: 0.5,
+            readout: 3,
+            steps: 4,
+            u: &u,
+        };
+        let all = run.readout();
+        let mut st = Stepper::new(run, Kernel::best());
+        for want in &all[..2] {
+            assert_eq!(st.advance().map(|x| x[3]), Some(*want));
+        }
+        let mut rest = Stepper::new(run, Kernel::best());
+        let states: Vec<Vec<f64>> =
+            std::iter::from_fn(|| rest.advance().map(<[f64]>::to_vec)).collect();
+        assert_eq!(states.len(), 4);
+        assert_eq!(states.iter().map(|x| x[3]).collect::<Vec<_>>(), all);
+        assert!(rest.advance().is_none());
     }
 }
