@@ -13,18 +13,21 @@
 //!
 //! # The sweeps
 //!
-//! W is cut into P × P tiles of [`PANEL`] rows by [`PANEL`] columns (tile (p, c): row panel p,
-//! column panel c). Sweep k finishes step k ("finishing") and starts step k + 1 ("leading"):
+//! W is cut into blocks of rows, B = [`PANEL`] rows in f64 and 2 · [`PANEL`] in f32
+//! ([`crate::kernel::Lane::PIPELINE_PANELS`]: the two steps' partial sums of one block fill
+//! eight AVX2 registers), and each block row into tiles of B columns (tile (p, c): row block
+//! p, column block c; P blocks in all). Sweep k finishes step k ("finishing") and starts step
+//! k + 1 ("leading"):
 //!
-//! - sweep 0 goes up (p = 0, 1, …): step 0 takes every tile of row panel p, column panels in
+//! - sweep 0 goes up (p = 0, 1, …): step 0 takes every tile of row block p, column blocks in
 //!   ascending order; step 1 takes the tiles c < p (their x(0) is known: rows finish in order);
 //! - odd sweeps go down (p = P−1, …, 0): step k takes tiles c ≥ p (it had c < p while leading),
-//!   step k + 1 takes tiles c > p (rows above p finished first in this sweep);
+//!   step k + 1 takes tiles c > p (blocks above p finished first in this sweep);
 //! - even sweeps after the first go up: step k takes tiles c ≤ p (it had c > p), step k + 1
 //!   takes c < p.
 //!
 //! After sweep 0, a sweep reads the tiles on one side of the diagonal and the diagonal:
-//! (P² + P) / 2 of the P² tiles. A row panel is finished (`x = (1−α) x + α tanh(acc)`) as soon
+//! (P² + P) / 2 of the P² tiles. A row block is finished (`x = (1−α) x + α tanh(acc)`) as soon
 //! as its finishing step has taken its last tile.
 //!
 //! # The order of the sums
@@ -32,10 +35,13 @@
 //! Each `(W x(t−1))_i` is still one chain of rounded multiplies and adds, started from the
 //! input term `W_in,i0 + W_in,i1 u_1 + …` (in that order). Steps 0 and all odd steps add the
 //! columns in ascending order, j = 0 … N−1, as [`crate::kernel`] does. Even steps t ≥ 2 add
-//! the column panels after row i's own panel first (ascending), then those from 0 up to and
-//! including its own (ascending): the same terms, rotated. So results differ from the
-//! one-step product's in the last bits, and are the same on every CPU and for every thread
-//! count (the order is fixed; no fused multiply–add).
+//! the columns after row i's own block first (ascending), then those from 0 up to the end of
+//! its own block (ascending): the same terms, rotated. So results differ from the one-step
+//! product's in the last bits, and are the same on every CPU and for every thread count (the
+//! order is fixed; no fused multiply–add). Measured on the 2-core development machine (AMD
+//! EPYC Zen 3, BENCHMARKS.md, issue 12): a 1000-neuron module's 608 steps take ~1.5× less
+//! time than step by step; a 100-neuron one (W in L2) gains nothing, so reBASICS's candidates,
+//! which decide after every step, stay on [`crate::module::EsnModule::step`].
 
 use crate::activation::Activation;
 use crate::kernel::{Kernel, PANEL};
