@@ -388,6 +388,10 @@ mod tests {
             (48, 1, 7),
             (100, 1, 11),
             (161, 6, 10),
+            // one step (sweep 0 alone, nothing to lead) and two (a first and a last sweep)
+            (33, 2, 1),
+            (33, 2, 2),
+            (70, 1, 3),
         ] {
             let w: Vec<T> = (0..n * n).map(|_| to((rng.random::<f64>() - 0.5) * 0.3)).collect();
             let w_in: Vec<T> = (0..n * (1 + d)).map(|_| to(rng.random::<f64>() - 0.5)).collect();
