@@ -250,8 +250,7 @@ target_wrappers!(mul_acc_avx512, mul_acc_avx2 => mul_acc_portable
 fn mul_acc_portable<T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
     match T::GROUP {
         4 => grouped::<T, 4>(n, data, x, y),
-        3 => grouped::<T, 3>(n, data, x, y),
-        _ => grouped::<T, 2>(n, data, x, y),
+        _ => grouped::<T, 3>(n, data, x, y),
     }
 }
 

@@ -19,12 +19,13 @@
 
 use rand::RngExt as _;
 
+use crate::activation::Activation;
 use crate::activation::leaky_tanh;
 use crate::eigen;
 use crate::error::ReservoirError;
 use crate::kernel::Panels;
 use crate::krylov::{Criteria, arnoldi_radius_with};
-use crate::pipeline::Run;
+use crate::pipeline::{self, Run};
 
 /// A built module: weights rescaled, readout chosen.
 #[derive(Debug, Clone, PartialEq)]
@@ -148,15 +149,7 @@ impl EsnModule {
     /// One step of eq. 2.1: `next = (1−α) x + α tanh(W_in [1; u] + W x)`.
     /// `pre` is scratch of length N.
     pub fn step(&self, x: &[f64], u: &[f64], pre: &mut [f64], next: &mut [f64]) {
-        let stride = 1 + self.inputs;
-        for (i, p) in pre.iter_mut().enumerate() {
-            let row = &self.w_in[i * stride..(i + 1) * stride];
-            let mut s = row[0];
-            for (w, v) in row[1..].iter().zip(u) {
-                s += w * v;
-            }
-            *p = s;
-        }
+        pipeline::input_term(&self.w_in, self.inputs, u, pre);
         self.w.mul_acc(x, pre);
         let a = self.leak;
         leaky_tanh(a, 1.0 - a, x, pre, next);
@@ -193,33 +186,35 @@ impl EsnModule {
     ) -> Vec<f64> {
         let u: Vec<f32> = inputs_of(steps, self.inputs, &mut input).map(|v| v as f32).collect();
         let a = self.leak as f32;
-        let run = Run {
-            n: self.neurons,
-            w: s.w.as_slice(),
-            w_in: &s.w_in,
-            inputs: self.inputs,
-            a,
-            b: 1.0 - a,
-            readout: self.readout,
-            steps,
-            u: &u,
-        };
-        run.readout().into_iter().map(f64::from).collect()
+        let out = self.run_on(&s.w, &s.w_in, (a, 1.0 - a), steps, &u);
+        out.into_iter().map(f64::from).collect()
     }
 
     fn run_readout_f64(&self, steps: usize, mut input: impl FnMut(usize) -> Vec<f64>) -> Vec<f64> {
         let u: Vec<f64> = inputs_of(steps, self.inputs, &mut input).collect();
-        let a = self.leak;
+        self.run_on(&self.w, &self.w_in, (self.leak, 1.0 - self.leak), steps, &u)
+    }
+
+    /// The readout over a whole run ([`crate::pipeline`]) on weights of either precision;
+    /// `(a, b)` = (α, 1 − α) in that precision.
+    fn run_on<T: Activation>(
+        &self,
+        w: &Panels<T>,
+        w_in: &[T],
+        (a, b): (T, T),
+        steps: usize,
+        u: &[T],
+    ) -> Vec<T> {
         let run = Run {
             n: self.neurons,
-            w: self.w.as_slice(),
-            w_in: &self.w_in,
+            w: w.as_slice(),
+            w_in,
             inputs: self.inputs,
             a,
-            b: 1.0 - a,
+            b,
             readout: self.readout,
             steps,
-            u: &u,
+            u,
         };
         run.readout()
     }

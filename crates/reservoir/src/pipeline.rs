@@ -253,9 +253,10 @@ fn block<T: Activation, const R: usize>(
     }
 }
 
-/// `acc_i = W_in,i0 + W_in,i1 u_1 + …` (in that order) for every row i.
+/// `acc_i = W_in,i0 + W_in,i1 u_1 + …` (in that order) for every row i (also the first part
+/// of [`crate::module::EsnModule::step`]).
 #[inline(always)]
-fn input_term<T: Activation>(w_in: &[T], inputs: usize, u: &[T], acc: &mut [T]) {
+pub(crate) fn input_term<T: Activation>(w_in: &[T], inputs: usize, u: &[T], acc: &mut [T]) {
     for (i, s) in acc.iter_mut().enumerate() {
         let row = &w_in[i * (1 + inputs)..(i + 1) * (1 + inputs)];
         let mut v = row[0];
