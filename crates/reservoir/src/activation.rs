@@ -190,6 +190,83 @@ fn tanh_portable(x: &[f64], out: &mut [f64]) {
     }
 }
 
+/// `ln 2`'s leading bits in f32 (11 trailing zero bits: `k · LN2_HI_F32` is exact for
+/// |k| < 2¹¹).
+const LN2_HI_F32: f32 = f32::from_bits(0x3f31_7200);
+/// `ln 2 − LN2_HI_F32`.
+const LN2_LO_F32: f32 = 1.428_606_8e-6;
+/// Where [`tanh_quick`] stops: tanh(9) = 1 − 3·10⁻⁸ rounds to 1 in f32.
+const QUICK_SATURATE: f32 = 9.0;
+/// 1.5 · 2²³: adding it rounds a small f32 to an integer held in the low mantissa bits.
+const ROUND_MAGIC_F32: f32 = 12_582_912.0;
+
+/// A quick tanh in single precision, for reBASICS's screening run only ([`crate::rebasics`]:
+/// only its rejections count, and each is checked against the exact procedure): within
+/// 3 ulp of f32 of the exact value (measured: module tests), about a fifth of [`tanh`]'s cost
+/// per value in vector registers.
+///
+/// With `a = min(|x|, 9)` and `y = 2a`: `tanh a = E / (E + 2)`, `E = e^y − 1 =
+/// 2ᵏ·expm1(r) + (2ᵏ − 1)`, `k = round(y / ln 2)`, `r = y − k·ln2_hi − k·ln2_lo` (`|r| ≤
+/// ln 2 / 2`), `expm1(r) = r + r²·(1/2! + r/3! + … + r⁵/7!)` by Horner (the first term left
+/// out is below 2·10⁻⁸ relative). Every step is an f32 add, multiply, divide, min or a bit
+/// operation (no fused multiply–add), so the bits are the same on every machine. NaN stays
+/// NaN, ±∞ gives ±1, ±0 gives ±0.
+#[inline(always)]
+pub fn tanh_quick(x: f32) -> f32 {
+    let a = x.abs().min(QUICK_SATURATE);
+    let y = a + a;
+    let rounded = y * std::f32::consts::LOG2_E + ROUND_MAGIC_F32;
+    let k_bits = rounded.to_bits().wrapping_sub(ROUND_MAGIC_F32.to_bits());
+    let k = rounded - ROUND_MAGIC_F32;
+    let r = (y - k * LN2_HI_F32) - k * LN2_LO_F32;
+    let q = ((((1.0 / 5040.0 * r + 1.0 / 720.0) * r + 1.0 / 120.0) * r + 1.0 / 24.0) * r
+        + 1.0 / 6.0)
+        * r
+        + 0.5;
+    let em1 = r + (r * r) * q;
+    // 0 ≤ k ≤ 26 (y ≤ 18).
+    let two_k = f32::from_bits((k_bits.wrapping_add(127) & 0xff) << 23);
+    let e = two_k * em1 + (two_k - 1.0);
+    let t = e / (e + 2.0);
+    let t = f32::from_bits(t.to_bits() | (x.to_bits() & (1 << 31)));
+    if x.is_nan() { x } else { t }
+}
+
+/// [`leaky_tanh`] in f32 with [`tanh_quick`]: `next_i = b·x_i + a·tanh_quick(pre_i)`, on the
+/// fastest kernel (all kernels: the same bits). reBASICS's screening run.
+pub fn leaky_tanh_quick(a: f32, b: f32, x: &[f32], pre: &[f32], next: &mut [f32]) {
+    leaky_tanh_quick_with(Kernel::best(), a, b, x, pre, next);
+}
+
+/// [`leaky_tanh_quick`] on a given kernel (one this CPU does not run falls back to the
+/// portable one).
+pub fn leaky_tanh_quick_with(
+    kernel: Kernel,
+    a: f32,
+    b: f32,
+    x: &[f32],
+    pre: &[f32],
+    next: &mut [f32],
+) {
+    crate::kernel::dispatch!(
+        kernel,
+        leaky_quick_avx512,
+        leaky_quick_avx2,
+        leaky_quick_portable,
+        (a, b, x, pre, next)
+    )
+}
+
+crate::kernel::target_wrappers!(leaky_quick_avx512, leaky_quick_avx2 => leaky_quick_portable
+    (a: f32, b: f32, x: &[f32], pre: &[f32], next: &mut [f32]));
+
+#[inline(always)]
+fn leaky_quick_portable(a: f32, b: f32, x: &[f32], pre: &[f32], next: &mut [f32]) {
+    for ((nx, &xi), &p) in next.iter_mut().zip(x).zip(pre) {
+        *nx = b * xi + a * tanh_quick(p);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -294,6 +371,77 @@ mod tests {
             assert!(t.abs() <= 1.0);
             prev = t;
             x += 0.000_37;
+        }
+    }
+
+    /// f32 ulps between `got` and the exact `want` (f64, here [`tanh`]: 1.35 f64 ulp).
+    fn ulps_f32(got: f32, want: f64) -> f64 {
+        let w = want.abs().max(f64::from(f32::MIN_POSITIVE));
+        let ulp = 2f64.powi(w.log2().floor() as i32 - 23);
+        (f64::from(got) - want).abs() / ulp
+    }
+
+    #[test]
+    fn quick_tanh_is_within_three_f32_ulp() {
+        let mut r = rand::rngs::StdRng::seed_from_u64(11);
+        let mut worst = (0.0f64, 0.0f32);
+        let mut check = |x: f32| {
+            let e = ulps_f32(tanh_quick(x), tanh(f64::from(x)));
+            if e > worst.0 {
+                worst = (e, x);
+            }
+        };
+        for _ in 0..200_000 {
+            check((r.random::<f32>() - 0.5) * 12.0);
+            check(
+                10f32.powf(r.random::<f32>() * 40.0 - 38.0)
+                    * if r.random::<bool>() { 1.0 } else { -1.0 },
+            );
+        }
+        // around the range reduction's boundaries (k changes at y = (k + ½) ln 2) and 9
+        for k in 0..27 {
+            let y = (k as f32 + 0.5) * std::f32::consts::LN_2;
+            let mut x = y / 2.0;
+            for _ in 0..50 {
+                check(x);
+                check(-x);
+                x = f32::from_bits(x.to_bits() + 1);
+            }
+        }
+        for x in [8.99f32, 9.0, 9.01, 1e-40, 1e-45, 0.0] {
+            check(x);
+        }
+        assert!(worst.0 <= 3.0, "{} ulp at {}", worst.0, worst.1);
+    }
+
+    #[test]
+    fn quick_tanh_special_values() {
+        assert_eq!(tanh_quick(0.0).to_bits(), 0.0f32.to_bits());
+        assert_eq!(tanh_quick(-0.0).to_bits(), (-0.0f32).to_bits());
+        assert_eq!(tanh_quick(f32::INFINITY), 1.0);
+        assert_eq!(tanh_quick(f32::NEG_INFINITY), -1.0);
+        assert_eq!(tanh_quick(12.0), 1.0);
+        assert!(tanh_quick(f32::NAN).is_nan());
+        for x in [1e-30f32, 1e-40, -3e-9] {
+            assert_eq!(tanh_quick(x), x, "at {x}");
+        }
+    }
+
+    #[test]
+    fn every_kernel_gives_the_portable_quick_bits() {
+        let mut r = rand::rngs::StdRng::seed_from_u64(5);
+        let n = 1003;
+        let x: Vec<f32> = (0..n).map(|_| r.random::<f32>() * 2.0 - 1.0).collect();
+        let pre: Vec<f32> = (0..n).map(|_| (r.random::<f32>() - 0.5) * 24.0).collect();
+        let mut want = vec![0.0f32; n];
+        leaky_quick_portable(0.3, 0.7, &x, &pre, &mut want);
+        for (i, w) in want.iter().enumerate() {
+            assert_eq!(w.to_bits(), (0.7 * x[i] + 0.3 * tanh_quick(pre[i])).to_bits());
+        }
+        for k in Kernel::available() {
+            let mut got = vec![0.0f32; n];
+            leaky_tanh_quick_with(k, 0.3, 0.7, &x, &pre, &mut got);
+            assert_eq!(got, want, "{k:?}");
         }
     }
 

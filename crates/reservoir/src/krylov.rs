@@ -32,6 +32,15 @@
 //! tolerance ([`MAX_JUMP`] steps at most), so that most runs need two dense solves, one of a
 //! small `H_m`.
 //!
+//! A start vector rich in the outer eigenvectors needs fewer steps. [`Criteria::power_steps`]
+//! = k first replaces `v_0` by `A^k v_0 / ‖A^k v_0‖` (k products, each normalised), which
+//! scales every eigen-component by `|λ_i|^k`. The Krylov space of that vector is inside the
+//! one of dimension m + k from `v_0`, so nothing is lost that Arnoldi would have found, and
+//! the small H, whose dense solve costs O(m³), stays small: for reBASICS's screening estimate
+//! of a 100 × 100 ρ ([`Criteria::screen`]) 60 power steps then ~30 Arnoldi steps replace
+//! ~56 Arnoldi steps, 2.6× faster and more accurate. The exact criteria ([`EXACT`]) take none,
+//! so the ESN ensemble's radii keep their bits.
+//!
 //! Otherwise, after [`MAX_STEPS`] steps or on an invariant subspace (`h_{m+1,m} = 0`, which
 //! holds only some of the eigenvalues), it gives up ([`arnoldi_radius`] returns `None`) and
 //! the caller falls back to the dense solve. On uniform random 1000 × 1000 matrices it stops
@@ -62,22 +71,30 @@ pub struct Criteria {
     pub residual_tol: f64,
     /// Largest relative change of the followed |θ| between two checks accepted.
     pub agree_tol: f64,
+    /// Power steps on the start vector before Arnoldi: `v_1 ∝ Aᵏ v_0` (module docs).
+    pub power_steps: usize,
 }
 
 /// ρ to about 1e-14 relative, for the dense solve's place ([`arnoldi_radius`]).
-pub const EXACT: Criteria =
-    Criteria { check_from: CHECK_FROM, residual_tol: RESIDUAL_TOL, agree_tol: AGREE_TOL };
+pub const EXACT: Criteria = Criteria {
+    check_from: CHECK_FROM,
+    residual_tol: RESIDUAL_TOL,
+    agree_tol: AGREE_TOL,
+    power_steps: 0,
+};
 
 impl Criteria {
     /// An estimate of ρ for reBASICS's screening ([`crate::rebasics`]): relative residual
-    /// and agreement 3e-4, checked from 0.55 n steps on (at most [`CHECK_FROM`]). For uniform
-    /// random 100 × 100 matrices that is one or two dense solves of H at 55–60 steps, about a
-    /// quarter of the dense solve of the matrix, and within 8e-5 of ρ (1000 matrices).
+    /// and agreement 3e-4, from a start vector filtered by 0.6 n power steps, checked from
+    /// 0.3 n Arnoldi steps on (at least 20, at most [`CHECK_FROM`]). For uniform random
+    /// 100 × 100 matrices that is 60 products, then about 30 Arnoldi steps and one dense solve
+    /// of a 30 × 30 H, and within 2e-5 of ρ (600 matrices; BENCHMARKS.md, issue 12).
     pub fn screen(n: usize) -> Self {
         Self {
-            check_from: (n * 11 / 20).clamp(20, CHECK_FROM),
+            check_from: (n * 3 / 10).clamp(20, CHECK_FROM),
             residual_tol: 3e-4,
             agree_tol: 3e-4,
+            power_steps: n * 3 / 5,
         }
     }
 }
@@ -136,6 +153,12 @@ pub fn arnoldi_radius_with(
     }
     normalise(&mut v[..n]);
     let mut w = vec![0.0; n];
+    for _ in 0..criteria.power_steps {
+        w.fill(0.0);
+        a.mul_acc(&v[..n], &mut w);
+        normalise(&mut w);
+        v[..n].copy_from_slice(&w);
+    }
     let mut coef = vec![0.0; max_steps + 1];
     // The Ritz value followed from check to check, and the step of the next check.
     let mut followed: Option<Followed> = None;
@@ -587,7 +610,7 @@ mod tests {
     #[test]
     fn the_screening_estimate_is_near_the_radius_and_cheap() {
         // reBASICS's candidates: uniform dense 100 x 100 (the check in BENCHMARKS.md found
-        // 1 in 12,000 beyond 1e-3, none among these).
+        // none of 22,000 beyond 7e-5).
         let (mut worst, mut steps) = (0.0f64, 0);
         for seed in 0..20 {
             let a = random(100, 100 + seed, 1.0);
@@ -598,8 +621,9 @@ mod tests {
             worst = worst.max((k.radius / exact - 1.0).abs());
             steps = steps.max(k.steps);
         }
-        assert!(worst <= 1e-3, "worst relative error {worst}");
-        assert!(steps <= 80, "took {steps} steps");
+        assert!(worst <= 1e-4, "worst relative error {worst}");
+        // after 60 power steps; from the unfiltered start vector it takes ~56
+        assert!(steps <= 40, "took {steps} Arnoldi steps");
     }
 
     #[test]

@@ -49,23 +49,25 @@
 //!
 //! With early rejection, ρ(W) (the exact dense solve, [`crate::eigen`]) is most of what a
 //! rejected candidate costs. So each candidate is first rescaled by an estimate of ρ(W):
-//! Arnoldi ([`crate::krylov`], [`crate::krylov::Criteria::screen`]: the largest Ritz value's
-//! relative residual and its change between two checks at most 3·10⁻⁴, from 55 steps on for
-//! N = 100). If that run is rejected early (the rule above, on the estimate's trajectory),
-//! the candidate is rejected; otherwise ρ(W) is solved exactly and the candidate run again
-//! from the same draw ([`RebasicsConfig::screen_radius`], on by default). Only rejections
-//! are ever decided on the estimate: every accepted module, and every candidate that
-//! settles or runs to the end, is the exact procedure's, bit for bit.
+//! Arnoldi ([`crate::krylov`], [`crate::krylov::Criteria::screen`]: 0.6 N power steps on the
+//! start vector, then the largest Ritz value's relative residual and its change between two
+//! checks at most 3·10⁻⁴, from 0.3 N steps on). That screening run is the module rescaled by
+//! the estimate, its weights rounded to f32, run in f32 with a quick tanh
+//! ([`crate::activation::tanh_quick`], within 3 f32 ulp): the same bits on every machine, at
+//! a fraction of the f64 run's cost. If it is rejected early (the rule above, on its own
+//! trajectory), the candidate is rejected; otherwise ρ(W) is solved exactly and the
+//! candidate run again in f64 from the same draw ([`RebasicsConfig::screen_radius`], on by
+//! default). Only rejections are ever decided on the screening run: every accepted module,
+//! and every candidate that settles or runs to the end, is the exact procedure's, bit for bit.
 //!
-//! A rejection on the estimate could differ from the exact procedure's decision, so it was
-//! checked the way the issue asks, on ≥ 10,000 sampled candidates (`examples/rebasics_check.rs`,
-//! BENCHMARKS.md, issue 12): the full simulation on the exact ρ, early rejection on the exact
-//! ρ, and the screened run gave the same decision for every one of 22,000 candidates (master
-//! seeds 12 and 7), and every accepted readout bit for bit. The estimate was within 10⁻³ of
-//! ρ for all but 1 of the 12,000 (that one 1.2 % low, where an outer eigenvalue had not yet
-//! been found; a low estimate scales W up, which makes the run livelier, not quieter; the
-//! highest was 1.5·10⁻⁴ high). A rejected run is far below the cut-off: perturbing ρ by 10⁻⁴
-//! flipped no early rejection of 5000, by 10⁻² two. A unit test repeats a sample of the check.
+//! A rejection on the screening run could differ from the exact procedure's decision, so it
+//! is checked the way the issue asks, on ≥ 10,000 sampled candidates
+//! (`examples/rebasics_check.rs`, BENCHMARKS.md, issue 12): the full simulation on the exact
+//! ρ, early rejection on the exact ρ, and the screened run gave the same decision for every
+//! one of 22,000 candidates (master seeds 12 and 7), and every accepted readout bit for bit.
+//! The estimate was within 7·10⁻⁵ of ρ for all 22,000. A rejected run is far below the
+//! cut-off: perturbing ρ by 10⁻⁴ flipped no early rejection of 5000, by 10⁻² two. A unit test
+//! repeats a sample of the check.
 
 use std::path::{Path, PathBuf};
 
@@ -77,8 +79,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::Digest as _;
 
+use crate::activation::leaky_tanh_quick;
 use crate::config::{KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig};
 use crate::error::ReservoirError;
+use crate::kernel::Panels;
 use crate::module::{Drawn, EsnModule};
 
 /// Bumped whenever the cached bytes or the semantics behind them change (3: tanh is
@@ -231,7 +235,7 @@ pub fn thesis_candidate(
         && cfg.early_reject
         && let Ok(Some(estimate)) = drawn.screened(cfg.spectral_radius, cfg.leak)
     {
-        let c = run_thesis_candidate(cfg, &estimate);
+        let c = Screen::of(&estimate).run(cfg);
         if c.rejected_at.is_some() {
             return Ok(Candidate { screened: true, ..c });
         }
@@ -241,27 +245,76 @@ pub fn thesis_candidate(
 
 /// Runs a drawn thesis candidate (see [`thesis_candidate`]).
 pub fn run_thesis_candidate(cfg: &RebasicsConfig, m: &EsnModule) -> Candidate {
-    let n = cfg.neurons;
+    run_candidate(cfg, m.neurons, m.readout, [cfg.pulse_amplitude], |x, u, pre, next| {
+        m.step(x, u, pre, next)
+    })
+}
+
+/// A candidate's screening run ([`thesis_candidate`]): the module rescaled by Arnoldi's
+/// estimate of ρ(W), its weights rounded to f32, run in f32 with [`tanh_quick`]
+/// ([`crate::activation::tanh_quick`]). Only its early rejections count.
+struct Screen {
+    w: Panels<f32>,
+    w_in: Vec<f32>,
+    inputs: usize,
+    readout: usize,
+    /// (α, 1 − α).
+    leak: (f32, f32),
+}
+
+impl Screen {
+    fn of(m: &EsnModule) -> Self {
+        let a = m.leak as f32;
+        Self {
+            w: m.w.map(|v| v as f32),
+            w_in: m.w_in.iter().map(|&v| v as f32).collect(),
+            inputs: m.inputs,
+            readout: m.readout,
+            leak: (a, 1.0 - a),
+        }
+    }
+
+    fn run(&self, cfg: &RebasicsConfig) -> Candidate {
+        let pulse = [cfg.pulse_amplitude as f32];
+        run_candidate(cfg, self.w.size(), self.readout, pulse, |x, u, pre, next| {
+            crate::pipeline::input_term(&self.w_in, self.inputs, u, pre);
+            self.w.mul_acc(x, pre);
+            leaky_tanh_quick(self.leak.0, self.leak.1, x, pre, next);
+        })
+    }
+}
+
+/// The thesis candidate's run (the pulse, free running, the readout over the used window,
+/// with [`thesis_candidate`]'s two shortcuts) for a module of `n` neurons whose step is
+/// `step(x(t−1), u(t), scratch, x(t))`, in f64 or f32 (readouts, state changes and the
+/// early-rejection bound widened to f64).
+fn run_candidate<T: Copy + Default + Into<f64>>(
+    cfg: &RebasicsConfig,
+    n: usize,
+    readout: usize,
+    pulse: [T; 1],
+    mut step: impl FnMut(&[T], &[T], &mut [T], &mut [T]),
+) -> Candidate {
     let total = cfg.total_steps();
-    let mut prev2 = vec![0.0; n]; // x(t−2)
-    let mut x = vec![0.0; n]; // x(t−1)
-    let mut next = vec![0.0; n]; // x(t)
-    let mut pre = vec![0.0; n];
-    let mut output = Vec::with_capacity(cfg.used_steps);
+    let mut prev2 = vec![T::default(); n]; // x(t−2)
+    let mut x = vec![T::default(); n]; // x(t−1)
+    let mut next = vec![T::default(); n]; // x(t)
+    let mut pre = vec![T::default(); n];
+    let mut output: Vec<f64> = Vec::with_capacity(cfg.used_steps);
     let mut settled_at = None;
-    let pulse = [cfg.pulse_amplitude];
-    let zero = [0.0];
+    let zero = [T::default()];
     let tol = cfg.settle_tolerance;
-    let max_change =
-        |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+    let max_change = |a: &[T], b: &[T]| {
+        a.iter().zip(b).map(|(&p, &q)| (p.into() - q.into()).abs()).fold(0.0, f64::max)
+    };
     // change[t] = max-abs(x(t) − x(t−1)), kept from the first zero-input step on.
     let mut change: Vec<f64> = Vec::with_capacity(total);
     let k = EARLY_REJECT_WINDOW;
     for t in 0..total {
-        let u: &[f64] = if t < cfg.pulse_steps { &pulse } else { &zero };
-        m.step(&x, u, &mut pre, &mut next);
+        let u: &[T] = if t < cfg.pulse_steps { &pulse } else { &zero };
+        step(&x, u, &mut pre, &mut next);
         if t >= cfg.discard_steps {
-            output.push(next[m.readout]);
+            output.push(next[readout].into());
         }
         let step_change = max_change(&next, &x);
         // Under zero input the map is fixed: x(t) = x(t−1) means a fixed point from t on;
@@ -276,7 +329,7 @@ pub fn run_thesis_candidate(cfg: &RebasicsConfig, m: &EsnModule) -> Candidate {
         };
         if period > 0 {
             settled_at = Some(t);
-            let (a, b) = (next[m.readout], x[m.readout]);
+            let (a, b): (f64, f64) = (next[readout].into(), x[readout].into());
             for s in (t + 1).max(cfg.discard_steps)..total {
                 output.push(if period == 1 || (s - t) % 2 == 0 { a } else { b });
             }
@@ -287,7 +340,8 @@ pub fn run_thesis_candidate(cfg: &RebasicsConfig, m: &EsnModule) -> Candidate {
             if cfg.early_reject
                 && change.len() >= 3 * k
                 && t + 1 < total
-                && let Some(bound) = early_reject_bound(cfg, &change, &output, next[m.readout], t)
+                && let Some(bound) =
+                    early_reject_bound(cfg, &change, &output, next[readout].into(), t)
             {
                 return Candidate {
                     output,
