@@ -1,10 +1,11 @@
 //! Checks reBASICS's two shortcuts against the exact procedure on many candidates: every
 //! candidate is run three ways — the full simulation on the exact ρ(W) (`early_reject` and
 //! `screen_radius` off), early rejection on the exact ρ(W) (`screen_radius` off), and the
-//! default (screening on Arnoldi's estimate of ρ(W), then early rejection) — and the
-//! accept/reject decisions compared (and an accepted candidate's readout bit for bit).
-//! Also reports how far the screening estimate of ρ fell from the exact one. Prints one JSON
-//! line; exits 1 if any decision differs.
+//! default (the screening run on Arnoldi's estimate of ρ(W), rejected early or on its std,
+//! then the exact procedure) — and the accept/reject decisions compared (and an accepted
+//! candidate's readout bit for bit). Also reports how far the screening estimate of ρ fell
+//! from the exact one, and the highest std the full simulation found among the candidates
+//! rejected on the screening run. Prints one JSON line; exits 1 if any decision differs.
 //!
 //!     cargo run --release -p purkinje-reservoir --example rebasics_check -- [candidates] [master]
 //!
@@ -29,6 +30,9 @@ fn main() {
     let (mut same_early, mut same_screen, mut accepted, mut early, mut screened) =
         (0u32, 0u32, 0u32, 0u32, 0u32);
     let (mut steps, mut worst_ratio) = (0usize, 0.0f64);
+    // Rejections on the screening run's std (it ran to the end or settled): how many, and
+    // the highest std the full simulation found for any screened rejection (< min_std: right).
+    let (mut on_std, mut worst_screened_std) = (0u32, 0.0f64);
     // The screening estimate's relative error: lowest, highest, and how many beyond 1e-3.
     let (mut rho_low, mut rho_high, mut rho_off) = (0.0f64, 0.0f64, 0u32);
     let (mut t_screen, mut t_early, mut t_full) = (0.0, 0.0, 0.0);
@@ -50,6 +54,10 @@ fn main() {
         same_screen += u32::from(agree(&fast, &full));
         accepted += u32::from(full.accepted);
         screened += u32::from(fast.screened);
+        if fast.screened {
+            on_std += u32::from(fast.rejected_at.is_none());
+            worst_screened_std = worst_screened_std.max(full.measure);
+        }
         if let Some(at) = exact_early.rejected_at {
             early += 1;
             steps += at + 1;
@@ -77,7 +85,7 @@ fn main() {
         }
     }
     println!(
-        "{{\"candidates\": {n}, \"master\": {master}, \"same_decision_early\": {same_early}, \"same_decision_screened\": {same_screen}, \"accepted\": {accepted}, \"early_rejected\": {early}, \"screened_rejected\": {screened}, \"mean_steps\": {:.1}, \"worst_std_over_bound\": {worst_ratio:.4}, \"screen_rho_rel_error_min\": {rho_low:.3e}, \"screen_rho_rel_error_max\": {rho_high:.3e}, \"screen_rho_off_by_1e-3\": {rho_off}, \"ms_per_candidate_screened\": {:.4}, \"ms_per_candidate_early\": {:.4}, \"ms_per_candidate_full\": {:.4}}}",
+        "{{\"candidates\": {n}, \"master\": {master}, \"same_decision_early\": {same_early}, \"same_decision_screened\": {same_screen}, \"accepted\": {accepted}, \"early_rejected\": {early}, \"screened_rejected\": {screened}, \"screened_on_std\": {on_std}, \"worst_full_std_of_screened\": {worst_screened_std:.4}, \"mean_steps\": {:.1}, \"worst_std_over_bound\": {worst_ratio:.4}, \"screen_rho_rel_error_min\": {rho_low:.3e}, \"screen_rho_rel_error_max\": {rho_high:.3e}, \"screen_rho_off_by_1e-3\": {rho_off}, \"ms_per_candidate_screened\": {:.4}, \"ms_per_candidate_early\": {:.4}, \"ms_per_candidate_full\": {:.4}}}",
         steps as f64 / f64::from(n),
         1e3 * t_screen / f64::from(n),
         1e3 * t_early / f64::from(n),

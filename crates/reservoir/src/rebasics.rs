@@ -55,9 +55,10 @@
 //! the estimate, its weights rounded to f32, run in f32 with a quick tanh
 //! ([`crate::activation::tanh_quick`], within 3 f32 ulp): the same bits on every machine, at
 //! a fraction of the f64 run's cost. If it is rejected early (the rule above, on its own
-//! trajectory), the candidate is rejected; otherwise ρ(W) is solved exactly and the
-//! candidate run again in f64 from the same draw ([`RebasicsConfig::screen_radius`], on by
-//! default). Only rejections are ever decided on the screening run: every accepted module,
+//! trajectory), or it runs to the end (or settles) with a std below M · `min_std` (half the
+//! cut-off, the early rule's margin), the candidate is rejected; otherwise ρ(W) is solved
+//! exactly and the candidate run again in f64 from the same draw
+//! ([`RebasicsConfig::screen_radius`], on by default). Only rejections are ever decided on the screening run: every accepted module,
 //! and every candidate that settles or runs to the end, is the exact procedure's, bit for bit.
 //!
 //! A rejection on the screening run could differ from the exact procedure's decision, so it
@@ -179,9 +180,9 @@ pub struct Candidate {
     pub rejected_at: Option<usize>,
     /// Whether it passes the threshold.
     pub accepted: bool,
-    /// Whether the decision was taken on the screening estimate of ρ(W)
-    /// ([`RebasicsConfig::screen_radius`]: an early rejection of the candidate rescaled by
-    /// Arnoldi's estimate); `false` when the candidate ran on the exact ρ(W).
+    /// Whether the decision was taken on the screening run ([`RebasicsConfig::screen_radius`]:
+    /// the candidate rescaled by Arnoldi's estimate of ρ(W), in f32, rejected early or on a
+    /// std below `EARLY_REJECT_MARGIN · min_std`); `false` when it ran on the exact ρ(W).
     pub screened: bool,
 }
 
@@ -222,9 +223,10 @@ pub const EARLY_REJECT_MAX_CHANGE: f64 = 1e-2;
 ///   bound on the std and `rejected_at` the step of the decision.
 ///
 /// With [`RebasicsConfig::screen_radius`] (and early rejection) the candidate is first run
-/// rescaled by Arnoldi's estimate of ρ(W) (module docs, "Screening"); only when that run is
-/// not rejected early is ρ(W) solved exactly and the candidate run again, so every accepted
-/// candidate is the exact procedure's, bit for bit.
+/// rescaled by Arnoldi's estimate of ρ(W), in f32 (module docs, "Screening"); only when that
+/// run is neither rejected early nor ends with a std below `EARLY_REJECT_MARGIN · min_std`
+/// is ρ(W) solved exactly and the candidate run again, so every accepted candidate is the
+/// exact procedure's, bit for bit (`screened` tells which way a rejection was decided).
 pub fn thesis_candidate(
     cfg: &RebasicsConfig,
     r: &mut impl rand::Rng,
@@ -236,7 +238,7 @@ pub fn thesis_candidate(
         && let Ok(Some(estimate)) = drawn.screened(cfg.spectral_radius, cfg.leak)
     {
         let c = Screen::of(&estimate).run(cfg);
-        if c.rejected_at.is_some() {
+        if c.rejected_at.is_some() || c.measure < EARLY_REJECT_MARGIN * cfg.min_std {
             return Ok(Candidate { screened: true, ..c });
         }
     }
@@ -735,7 +737,7 @@ mod tests {
     fn screening_changes_no_decision_and_no_accepted_output() {
         // A small sample of the >= 10,000-candidate check in BENCHMARKS.md (issue 12):
         // screened on Arnoldi's estimate of ρ, the same decision as on the exact ρ; accepted
-        // candidates' readouts bit for bit; only early rejections are screened.
+        // candidates' readouts bit for bit; only rejections are screened.
         let exact_cfg = RebasicsConfig { modules: 1, screen_radius: false, ..Default::default() };
         let screen_cfg = RebasicsConfig { screen_radius: true, ..exact_cfg.clone() };
         let (mut screened, mut accepted) = (0, 0);
@@ -744,7 +746,8 @@ mod tests {
             assert!(!exact.screened, "attempt {a}: screened with screening off");
             if fast.screened {
                 screened += 1;
-                assert!(fast.rejected_at.is_some() && !fast.accepted, "attempt {a}");
+                let on_std = fast.measure < EARLY_REJECT_MARGIN * screen_cfg.min_std;
+                assert!(!fast.accepted && (fast.rejected_at.is_some() || on_std), "attempt {a}");
             } else {
                 assert_eq!(fast, exact, "attempt {a}: not screened, so the exact run");
             }
