@@ -78,7 +78,9 @@ fn main() {
             c.leak,
         )
         .expect("module");
-        if let Some(k) = arnoldi_radius_with(&m.w, &Criteria::screen(c.neurons)).expect("arnoldi") {
+        // the screening run's estimate is Arnoldi's on W rounded to f32
+        let w32 = m.w.map(|v| v as f32);
+        if let Some(k) = arnoldi_radius_with(&w32, &Criteria::screen(c.neurons)).expect("arnoldi") {
             let e = k.radius / full_cfg.spectral_radius - 1.0;
             (rho_low, rho_high) = (rho_low.min(e), rho_high.max(e));
             rho_off += u32::from(e.abs() > 1e-3);

@@ -132,9 +132,47 @@ pub fn arnoldi_radius_panels(a: &Panels<f64>) -> Result<Option<KrylovRadius>, Ei
     arnoldi_radius_with(a, &EXACT)
 }
 
-/// [`arnoldi_radius_panels`] to the given criteria ([`EXACT`] or [`Criteria::screen`]).
+/// A square matrix Arnoldi multiplies vectors by.
+pub trait Operator {
+    /// Its size n (n × n).
+    fn size(&self) -> usize;
+    /// `y += A x`.
+    fn apply_acc(&self, x: &[f64], y: &mut [f64]);
+}
+
+/// In f64 on [`crate::kernel`] (each `(A x)_i` summed over j ascending from 0).
+impl Operator for Panels<f64> {
+    fn size(&self) -> usize {
+        Panels::size(self)
+    }
+
+    fn apply_acc(&self, x: &[f64], y: &mut [f64]) {
+        self.mul_acc(x, y);
+    }
+}
+
+/// In f32 (reBASICS's screening estimate, [`Criteria::screen`]): `x` rounded to f32, `A x`
+/// summed in f32 on [`crate::kernel`], then added to `y` in f64. The products' rounding
+/// (~10⁻⁷ relative) is far below the screening tolerance.
+impl Operator for Panels<f32> {
+    fn size(&self) -> usize {
+        Panels::size(self)
+    }
+
+    fn apply_acc(&self, x: &[f64], y: &mut [f64]) {
+        let xs: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        let mut ys = vec![0.0f32; y.len()];
+        self.mul_acc(&xs, &mut ys);
+        for (o, &v) in y.iter_mut().zip(&ys) {
+            *o += f64::from(v);
+        }
+    }
+}
+
+/// [`arnoldi_radius_panels`] of any [`Operator`] to the given criteria ([`EXACT`] or
+/// [`Criteria::screen`]).
 pub fn arnoldi_radius_with(
-    a: &Panels<f64>,
+    a: &impl Operator,
     criteria: &Criteria,
 ) -> Result<Option<KrylovRadius>, EigenError> {
     let n = a.size();
@@ -155,7 +193,7 @@ pub fn arnoldi_radius_with(
     let mut w = vec![0.0; n];
     for _ in 0..criteria.power_steps {
         w.fill(0.0);
-        a.mul_acc(&v[..n], &mut w);
+        a.apply_acc(&v[..n], &mut w);
         normalise(&mut w);
         v[..n].copy_from_slice(&w);
     }
@@ -166,7 +204,7 @@ pub fn arnoldi_radius_with(
     let mut dense_solves = 0;
     for j in 0..max_steps {
         w.fill(0.0);
-        a.mul_acc(&v[j * n..(j + 1) * n], &mut w);
+        a.apply_acc(&v[j * n..(j + 1) * n], &mut w);
         // Classical Gram–Schmidt, w ← w − V_j (V_jᵀ w), repeated once when the first pass
         // cancelled more than 1 − 1/√2 of w's norm (the DGKS criterion).
         let mut before = dot(&w, &w).sqrt();

@@ -24,7 +24,6 @@ use crate::activation::leaky_tanh;
 use crate::eigen;
 use crate::error::ReservoirError;
 use crate::kernel::Panels;
-use crate::krylov::{Criteria, arnoldi_radius_with};
 use crate::pipeline::{self, Run};
 
 /// A built module: weights rescaled, readout chosen.
@@ -268,30 +267,6 @@ impl Drawn {
     ) -> Result<EsnModule, ReservoirError> {
         let (w_in, w) = (self.w_in.clone(), &self.w);
         EsnModule::assemble(w_in, w, self.readout, None, self.inputs, spectral_radius, leak)
-    }
-
-    /// The module rescaled by Arnoldi's estimate of ρ(W) to [`Criteria::screen`]'s
-    /// tolerances (its `raw_radius` the estimate), or `None` when Arnoldi did not converge.
-    pub(crate) fn screened(
-        &self,
-        spectral_radius: f64,
-        leak: f64,
-    ) -> Result<Option<EsnModule>, ReservoirError> {
-        let n = self.w_in.len() / (1 + self.inputs);
-        let panels = Panels::from_rows(n, &self.w, |v| v);
-        let Some(k) = arnoldi_radius_with(&panels, &Criteria::screen(n))? else {
-            return Ok(None);
-        };
-        let (w_in, readout, inputs) = (self.w_in.clone(), self.readout, self.inputs);
-        Ok(Some(EsnModule::rescaled(
-            w_in,
-            panels,
-            readout,
-            k.radius,
-            inputs,
-            spectral_radius,
-            leak,
-        )))
     }
 }
 

@@ -84,6 +84,7 @@ use crate::activation::leaky_tanh_quick;
 use crate::config::{KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig};
 use crate::error::ReservoirError;
 use crate::kernel::Panels;
+use crate::krylov::{Criteria, arnoldi_radius_with};
 use crate::module::{Drawn, EsnModule};
 
 /// Bumped whenever the cached bytes or the semantics behind them change (3: tanh is
@@ -235,9 +236,9 @@ pub fn thesis_candidate(
     // No estimate (Arnoldi gave up, or its small QR failed): the exact solve decides.
     if cfg.screen_radius
         && cfg.early_reject
-        && let Ok(Some(estimate)) = drawn.screened(cfg.spectral_radius, cfg.leak)
+        && let Some(screen) = Screen::of(cfg, &drawn)
     {
-        let c = Screen::of(&estimate).run(cfg);
+        let c = screen.run(cfg);
         if c.rejected_at.is_some() || c.measure < EARLY_REJECT_MARGIN * cfg.min_std {
             return Ok(Candidate { screened: true, ..c });
         }
@@ -252,9 +253,9 @@ pub fn run_thesis_candidate(cfg: &RebasicsConfig, m: &EsnModule) -> Candidate {
     })
 }
 
-/// A candidate's screening run ([`thesis_candidate`]): the module rescaled by Arnoldi's
-/// estimate of ρ(W), its weights rounded to f32, run in f32 with [`tanh_quick`]
-/// ([`crate::activation::tanh_quick`]). Only its early rejections count.
+/// A candidate's screening run ([`thesis_candidate`]): W rounded to f32 and rescaled by
+/// `g / ρ̂` with ρ̂ Arnoldi's estimate of ρ(W) on those f32 weights ([`Criteria::screen`]),
+/// run in f32 with [`tanh_quick`](crate::activation::tanh_quick). Only its rejections count.
 struct Screen {
     w: Panels<f32>,
     w_in: Vec<f32>,
@@ -265,15 +266,24 @@ struct Screen {
 }
 
 impl Screen {
-    fn of(m: &EsnModule) -> Self {
-        let a = m.leak as f32;
-        Self {
-            w: m.w.map(|v| v as f32),
-            w_in: m.w_in.iter().map(|&v| v as f32).collect(),
-            inputs: m.inputs,
-            readout: m.readout,
-            leak: (a, 1.0 - a),
+    /// `None` when Arnoldi gives no estimate (then the exact solve decides).
+    fn of(cfg: &RebasicsConfig, d: &Drawn) -> Option<Self> {
+        let n = d.w_in.len() / (1 + d.inputs);
+        let mut w = Panels::from_rows(n, &d.w, |v| v as f32);
+        let k = arnoldi_radius_with(&w, &Criteria::screen(n)).ok()??;
+        // A nilpotent draw (ρ = 0, only possible when sparse) is kept as drawn, as the
+        // exact procedure keeps it.
+        if k.radius > 0.0 {
+            w.scale((cfg.spectral_radius / k.radius) as f32);
         }
+        let a = cfg.leak as f32;
+        Some(Self {
+            w,
+            w_in: d.w_in.iter().map(|&v| v as f32).collect(),
+            inputs: d.inputs,
+            readout: d.readout,
+            leak: (a, 1.0 - a),
+        })
     }
 
     fn run(&self, cfg: &RebasicsConfig) -> Candidate {
@@ -306,9 +316,7 @@ fn run_candidate<T: Copy + Default + Into<f64>>(
     let mut settled_at = None;
     let zero = [T::default()];
     let tol = cfg.settle_tolerance;
-    let max_change = |a: &[T], b: &[T]| {
-        a.iter().zip(b).map(|(&p, &q)| (p.into() - q.into()).abs()).fold(0.0, f64::max)
-    };
+    let max_change = max_abs_diff::<T>;
     // change[t] = max-abs(x(t) − x(t−1)), kept from the first zero-input step on.
     let mut change: Vec<f64> = Vec::with_capacity(total);
     let k = EARLY_REJECT_WINDOW;
@@ -362,6 +370,28 @@ fn run_candidate<T: Copy + Default + Into<f64>>(
     let measure = std_dev(&output);
     let accepted = measure >= cfg.min_std;
     Candidate { output, measure, settled_at, rejected_at: None, accepted, screened: false }
+}
+
+/// `max_i |a_i − b_i|` (in f64; a NaN difference is skipped, as `f64::max` skips it), eight
+/// independent running maxima side by side so that the loop vectorises. The maximum of the
+/// same values whatever the order: the same result as one running maximum.
+fn max_abs_diff<T: Copy + Into<f64>>(a: &[T], b: &[T]) -> f64 {
+    let mut m = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            let d = (x[l].into() - y[l].into()).abs();
+            if d > m[l] {
+                m[l] = d;
+            }
+        }
+    }
+    let mut r = m.into_iter().fold(0.0, f64::max);
+    for (&x, &y) in ra.iter().zip(rb) {
+        r = r.max((x.into() - y.into()).abs());
+    }
+    r
 }
 
 /// The early-rejection test after step `t` (module docs): `Some(upper bound on the window's
@@ -755,6 +785,28 @@ mod tests {
         }
         assert!(screened > 150, "screening decided only {screened} of 240");
         assert!(accepted > 0, "no accepted candidate in the sample");
+    }
+
+    #[test]
+    fn max_abs_diff_is_one_running_maximum() {
+        let mut r = rng(9);
+        for n in [0, 1, 7, 8, 9, 100, 101] {
+            let a: Vec<f64> = (0..n).map(|_| r.random::<f64>() - 0.5).collect();
+            let mut b: Vec<f64> = (0..n).map(|_| r.random::<f64>() - 0.5).collect();
+            if n > 3 {
+                b[3] = f64::NAN;
+            }
+            let want = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+            assert_eq!(max_abs_diff(&a, &b).to_bits(), want.to_bits(), "n = {n}");
+            let (a32, b32): (Vec<f32>, Vec<f32>) =
+                a.iter().zip(&b).map(|(&p, &q)| (p as f32, q as f32)).unzip();
+            let want32 = a32
+                .iter()
+                .zip(&b32)
+                .map(|(&p, &q)| (f64::from(p) - f64::from(q)).abs())
+                .fold(0.0, f64::max);
+            assert_eq!(max_abs_diff(&a32, &b32).to_bits(), want32.to_bits(), "n = {n} f32");
+        }
     }
 
     #[test]
