@@ -202,8 +202,9 @@ const ROUND_MAGIC_F32: f32 = 12_582_912.0;
 
 /// A quick tanh in single precision, for reBASICS's screening run only ([`crate::rebasics`]:
 /// only its rejections count, and each is checked against the exact procedure): within
-/// 3 ulp of f32 of the exact value (measured: module tests), about a fifth of [`tanh`]'s cost
-/// per value in vector registers.
+/// 3 ulp of f32 of the exact value (2.1 measured; module tests). The leaky update over 100
+/// values with it takes about a quarter of the f64 one's time with [`tanh`] (200 against
+/// 830–870 ns on AMD Zen 3 with AVX2).
 ///
 /// With `a = min(|x|, 9)` and `y = 2a`: `tanh a = E / (E + 2)`, `E = e^y − 1 =
 /// 2ᵏ·expm1(r) + (2ᵏ − 1)`, `k = round(y / ln 2)`, `r = y − k·ln2_hi − k·ln2_lo` (`|r| ≤
