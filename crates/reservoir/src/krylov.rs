@@ -646,6 +646,22 @@ mod tests {
     }
 
     #[test]
+    fn an_f32_operator_is_the_f32_product_added_in_f64() {
+        let n = 37;
+        let a = random(n, 3, 1.0);
+        let p32 = Panels::from_rows(n, &a, |v| v as f32);
+        let x: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).cos()).collect();
+        let mut y: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        p32.apply_acc(&x, &mut y);
+        let xs: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        let mut ys = vec![0.0f32; n];
+        p32.mul_acc(&xs, &mut ys);
+        for (i, (got, &p)) in y.iter().zip(&ys).enumerate() {
+            assert_eq!(got.to_bits(), (i as f64 + f64::from(p)).to_bits(), "row {i}");
+        }
+    }
+
+    #[test]
     fn the_screening_estimate_is_near_the_radius_and_cheap() {
         // reBASICS's candidates: uniform dense 100 x 100 (the check in BENCHMARKS.md found
         // none of 22,000 beyond 7e-5).
@@ -653,11 +669,18 @@ mod tests {
         for seed in 0..20 {
             let a = random(100, 100 + seed, 1.0);
             let exact = eigen::spectral_radius(100, &a).unwrap();
+            // in f64, and in f32 as reBASICS's screening runs it
             let p = Panels::from_rows(100, &a, |v| v);
-            let k = arnoldi_radius_with(&p, &Criteria::screen(100)).unwrap().expect("estimate");
-            assert!(k.residual <= 3e-4, "seed {seed}: residual {}", k.residual);
-            worst = worst.max((k.radius / exact - 1.0).abs());
-            steps = steps.max(k.steps);
+            let p32 = Panels::from_rows(100, &a, |v| v as f32);
+            for k in [
+                arnoldi_radius_with(&p, &Criteria::screen(100)),
+                arnoldi_radius_with(&p32, &Criteria::screen(100)),
+            ] {
+                let k = k.unwrap().expect("estimate");
+                assert!(k.residual <= 3e-4, "seed {seed}: residual {}", k.residual);
+                worst = worst.max((k.radius / exact - 1.0).abs());
+                steps = steps.max(k.steps);
+            }
         }
         assert!(worst <= 1e-4, "worst relative error {worst}");
         // after 60 power steps; from the unfiltered start vector it takes ~56
