@@ -58,8 +58,9 @@
 //! trajectory), or it runs to the end (or settles) with a std below M · `min_std` (half the
 //! cut-off, the early rule's margin), the candidate is rejected; otherwise ρ(W) is solved
 //! exactly and the candidate run again in f64 from the same draw
-//! ([`RebasicsConfig::screen_radius`], on by default). Only rejections are ever decided on the screening run: every accepted module,
-//! and every candidate that settles or runs to the end, is the exact procedure's, bit for bit.
+//! ([`RebasicsConfig::screen_radius`], on by default). Only rejections are ever decided on
+//! the screening run: every accepted module, and every candidate that is not rejected there,
+//! is the exact procedure's, bit for bit.
 //!
 //! A rejection on the screening run could differ from the exact procedure's decision, so it
 //! is checked the way the issue asks, on ≥ 10,000 sampled candidates
