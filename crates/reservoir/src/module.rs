@@ -120,29 +120,13 @@ impl EsnModule {
         leak: f64,
     ) -> Result<Self, ReservoirError> {
         let n = w_in.len() / (1 + inputs);
-        let panels = Panels::from_rows(n, w, |v| v);
+        let mut panels = Panels::from_rows(n, w, |v| v);
         let raw_radius = match known_raw_radius {
             Some(r) => r,
             None => eigen::spectral_radius_of(n, w, Some(&panels))?,
         };
-        Ok(Self::rescaled(w_in, panels, readout, raw_radius, inputs, spectral_radius, leak))
-    }
-
-    /// The module whose W (in `panels`, as drawn) is rescaled by `g / raw_radius`.
-    fn rescaled(
-        w_in: Vec<f64>,
-        mut panels: Panels<f64>,
-        readout: usize,
-        raw_radius: f64,
-        inputs: usize,
-        spectral_radius: f64,
-        leak: f64,
-    ) -> Self {
-        // A nilpotent draw (ρ = 0, only possible when sparse) cannot be rescaled: keep it.
-        let scale = if raw_radius > 0.0 { spectral_radius / raw_radius } else { 1.0 };
-        panels.scale(scale);
-        let neurons = panels.size();
-        Self { neurons, inputs, leak, w: panels, w_in, readout, raw_radius, single: None }
+        panels.scale(rescale_factor(spectral_radius, raw_radius));
+        Ok(Self { neurons: n, inputs, leak, w: panels, w_in, readout, raw_radius, single: None })
     }
 
     /// One step of eq. 2.1: `next = (1−α) x + α tanh(W_in [1; u] + W x)`.
@@ -246,6 +230,11 @@ pub(crate) struct Drawn {
 }
 
 impl Drawn {
+    /// Neurons N.
+    pub(crate) fn neurons(&self) -> usize {
+        self.w_in.len() / (1 + self.inputs)
+    }
+
     /// Draws `W_in`, `W` (and its mask) and the readout unit, in that order.
     pub(crate) fn draw(
         rng: &mut impl rand::Rng,
@@ -268,6 +257,12 @@ impl Drawn {
         let (w_in, w) = (self.w_in.clone(), &self.w);
         EsnModule::assemble(w_in, w, self.readout, None, self.inputs, spectral_radius, leak)
     }
+}
+
+/// The factor `g / ρ(W)` that rescales a drawn W to spectral radius g; 1 for a nilpotent draw
+/// (ρ = 0, only possible when sparse), which cannot be rescaled and is kept as drawn.
+pub(crate) fn rescale_factor(spectral_radius: f64, raw_radius: f64) -> f64 {
+    if raw_radius > 0.0 { spectral_radius / raw_radius } else { 1.0 }
 }
 
 /// `W`: N × N row-major, U(−0.5, 0.5); when p < 1, then one uniform per entry (kept when < p).

@@ -41,7 +41,8 @@
 //! order is fixed; no fused multiply–add). Measured on the 2-core development machine (AMD
 //! EPYC Zen 3, BENCHMARKS.md, issue 12): a 1000-neuron module's 608 steps take ~1.5× less
 //! time than step by step; a 100-neuron one (W in L2) gains nothing, so reBASICS's candidates,
-//! which decide after every step, stay on [`crate::module::EsnModule::step`].
+//! which decide after every step, run step by step ([`crate::module::EsnModule::step`], and
+//! their f32 screening run in [`crate::rebasics`]).
 
 use crate::activation::Activation;
 use crate::kernel::{Kernel, PANEL};

@@ -86,7 +86,7 @@ use crate::config::{KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig};
 use crate::error::ReservoirError;
 use crate::kernel::Panels;
 use crate::krylov::{Criteria, arnoldi_radius_with};
-use crate::module::{Drawn, EsnModule};
+use crate::module::{Drawn, EsnModule, rescale_factor};
 
 /// Bumped whenever the cached bytes or the semantics behind them change (3: tanh is
 /// [`crate::activation::tanh`], issue 12, so the pulse responses' last bits change).
@@ -269,14 +269,10 @@ struct Screen {
 impl Screen {
     /// `None` when Arnoldi gives no estimate (then the exact solve decides).
     fn of(cfg: &RebasicsConfig, d: &Drawn) -> Option<Self> {
-        let n = d.w_in.len() / (1 + d.inputs);
+        let n = d.neurons();
         let mut w = Panels::from_rows(n, &d.w, |v| v as f32);
         let k = arnoldi_radius_with(&w, &Criteria::screen(n)).ok()??;
-        // A nilpotent draw (ρ = 0, only possible when sparse) is kept as drawn, as the
-        // exact procedure keeps it.
-        if k.radius > 0.0 {
-            w.scale((cfg.spectral_radius / k.radius) as f32);
-        }
+        w.scale(rescale_factor(cfg.spectral_radius, k.radius) as f32);
         let a = cfg.leak as f32;
         Some(Self {
             w,
