@@ -3,10 +3,13 @@
 //!
 //! # Layout
 //!
-//! W (N × N) is cut into panels of [`PANEL`] consecutive rows; panel k holds rows
-//! `kP .. kP+P` column after column, so `data[k·N·P + j·P + r] = W[kP + r][j]` (rows past N
-//! in the last panel are zero). One pass over a panel streams it contiguously while its P
-//! partial sums stay in vector registers; every y_i is read and written once per product.
+//! W (N × N) is cut into panels of P = [`Lane::PANEL`] consecutive rows, one 64-byte cache
+//! line of each column (8 rows of f64, 16 of f32); panel k holds rows `kP .. kP+P` column
+//! after column, so `data[k·N·P + j·P + r] = W[kP + r][j]` (rows past N in the last panel are
+//! zero). One pass over a panel streams it contiguously while its P partial sums stay in
+//! vector registers; every y_i is read and written once per product. A product reads several
+//! panels side by side, so the CPU streams several lines at once (measured on the development
+//! machine, two 8-row streams of f64 feed the multiply–adds faster than one 16-row stream).
 //!
 //! # The same bits on every CPU
 //!
@@ -71,9 +74,6 @@ macro_rules! target_wrappers {
 }
 pub(crate) use target_wrappers;
 
-/// Rows per panel: two AVX-512 registers of f64 (one of f32), four AVX2 ones.
-pub const PANEL: usize = 16;
-
 /// An element type of the kernels: f64 or f32.
 pub trait Lane:
     Copy
@@ -85,20 +85,15 @@ pub trait Lane:
     + Send
     + Sync
 {
-    /// Panels a product runs side by side (twelve AVX2 registers of f64 partial sums, eight of
-    /// f32).
-    const GROUP: usize;
-    /// Panels a block of [`crate::pipeline`]'s sweeps spans (1 or 2: eight AVX2 registers of
-    /// partial sums for its two steps).
-    const PIPELINE_PANELS: usize;
+    /// Rows per panel: one 64-byte cache line of a column (two AVX2 registers, one AVX-512
+    /// one). Only 8 (f64) and 16 (f32).
+    const PANEL: usize;
 }
 impl Lane for f64 {
-    const GROUP: usize = 3;
-    const PIPELINE_PANELS: usize = 1;
+    const PANEL: usize = 8;
 }
 impl Lane for f32 {
-    const GROUP: usize = 4;
-    const PIPELINE_PANELS: usize = 2;
+    const PANEL: usize = 16;
 }
 
 /// Which kernel runs the product (see the module docs: all give the same bits).
@@ -169,13 +164,14 @@ impl<T: Lane> Panels<T> {
         if n == 0 {
             return Self::default();
         }
-        let panels = n.div_ceil(PANEL);
-        let mut data = vec![T::default(); panels * n * PANEL];
-        for (k, panel) in data.chunks_exact_mut(n * PANEL).enumerate() {
-            for r in 0..PANEL.min(n - k * PANEL) {
-                let row = &w[(k * PANEL + r) * n..(k * PANEL + r + 1) * n];
+        let p = T::PANEL;
+        let panels = n.div_ceil(p);
+        let mut data = vec![T::default(); panels * n * p];
+        for (k, panel) in data.chunks_exact_mut(n * p).enumerate() {
+            for r in 0..p.min(n - k * p) {
+                let row = &w[(k * p + r) * n..(k * p + r + 1) * n];
                 for (j, &v) in row.iter().enumerate() {
-                    panel[j * PANEL + r] = f(v);
+                    panel[j * p + r] = f(v);
                 }
             }
         }
@@ -184,7 +180,11 @@ impl<T: Lane> Panels<T> {
 
     /// The same matrix with every entry mapped by `f`.
     pub fn map<U: Lane>(&self, f: impl Fn(T) -> U) -> Panels<U> {
-        Panels { n: self.n, data: self.data.iter().map(|&v| f(v)).collect() }
+        if U::PANEL == T::PANEL {
+            return Panels { n: self.n, data: self.data.iter().map(|&v| f(v)).collect() };
+        }
+        // Another panel height (f64 → f32): laid out again.
+        Panels::from_rows(self.n, &self.to_rows(), f)
     }
 
     /// Every entry multiplied by `s` in place (the same bits as mapping `|v| v * s` in
@@ -214,7 +214,8 @@ impl<T: Lane> Panels<T> {
     /// `W[i][j]`.
     pub fn get(&self, i: usize, j: usize) -> T {
         assert!(i < self.n && j < self.n, "({i}, {j}) outside a {0} x {0} matrix", self.n);
-        self.data[(i / PANEL) * self.n * PANEL + j * PANEL + i % PANEL]
+        let p = T::PANEL;
+        self.data[(i / p) * self.n * p + j * p + i % p]
     }
 
     /// The matrix back in row-major order.
@@ -242,48 +243,50 @@ target_wrappers!(mul_acc_avx512, mul_acc_avx2 => mul_acc_portable
     <T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]));
 
 /// The kernel itself; inlined into each `target_feature` wrapper, which LLVM then vectorises
-/// for that feature set. Panels go [`Lane::GROUP`] at a time, so that enough independent
-/// chains of adds are in flight to hide the add's latency (one panel's four AVX2 registers of
-/// f64 are not: each waits on its own previous add); the last, partial panel only computes
-/// its rows rounded up to four. Neither changes any sum's order.
+/// for that feature set. Panels go several at a time (f64: three, six AVX2 registers of
+/// partial sums; f32: four, eight registers; the fastest measured on the development
+/// machine), so that enough independent chains of adds are in flight to hide the add's
+/// latency (one panel's two registers are not: each waits on its own previous add) and
+/// several lines stream at once; the last, partial panel only computes its rows rounded up
+/// to four. Neither changes any sum's order.
 #[inline(always)]
 fn mul_acc_portable<T: Lane>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
-    match T::GROUP {
-        4 => grouped::<T, 4>(n, data, x, y),
-        _ => grouped::<T, 3>(n, data, x, y),
+    match T::PANEL {
+        8 => grouped::<T, 8, 3>(n, data, x, y),
+        _ => grouped::<T, 16, 4>(n, data, x, y),
     }
 }
 
 /// The product `G` panels at a time; the panels left over one at a time, the last one (or the
 /// last group) together with the partial panel.
 #[inline(always)]
-fn grouped<T: Lane, const G: usize>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
-    let full = n / PANEL;
+fn grouped<T: Lane, const P: usize, const G: usize>(n: usize, data: &[T], x: &[T], y: &mut [T]) {
+    let full = n / P;
     let (groups, lone) = (full / G, full % G);
-    let rest = n - full * PANEL;
+    let rest = n - full * P;
     for g in 0..groups {
         if g + 1 == groups && lone == 0 {
-            with_tail::<T, G>(rest, n, data, g * G, x, y);
+            with_tail::<T, P, G>(rest, n, data, g * G, x, y);
         } else {
-            block_acc::<T, G, 0>(n, data, g * G, x, y);
+            block_acc::<T, P, G, 0>(n, data, g * G, x, y);
         }
     }
     for p in groups * G..full {
         if p + 1 == full {
-            with_tail::<T, 1>(rest, n, data, p, x, y);
+            with_tail::<T, P, 1>(rest, n, data, p, x, y);
         } else {
-            block_acc::<T, 1, 0>(n, data, p, x, y);
+            block_acc::<T, P, 1, 0>(n, data, p, x, y);
         }
     }
     if full == 0 {
-        with_tail::<T, 0>(rest, n, data, 0, x, y);
+        with_tail::<T, P, 0>(rest, n, data, 0, x, y);
     }
 }
 
 /// [`block_acc`] of `G` panels from `first` on and the `rest` rows of the partial panel after
 /// them (rounded up to four).
 #[inline(always)]
-fn with_tail<T: Lane, const G: usize>(
+fn with_tail<T: Lane, const P: usize, const G: usize>(
     rest: usize,
     n: usize,
     data: &[T],
@@ -291,12 +294,13 @@ fn with_tail<T: Lane, const G: usize>(
     x: &[T],
     y: &mut [T],
 ) {
+    // rest < P ≤ 16
     match rest.div_ceil(4) * 4 {
-        0 => block_acc::<T, G, 0>(n, data, first, x, y),
-        4 => block_acc::<T, G, 4>(n, data, first, x, y),
-        8 => block_acc::<T, G, 8>(n, data, first, x, y),
-        12 => block_acc::<T, G, 12>(n, data, first, x, y),
-        _ => block_acc::<T, G, 16>(n, data, first, x, y),
+        0 => block_acc::<T, P, G, 0>(n, data, first, x, y),
+        4 => block_acc::<T, P, G, 4>(n, data, first, x, y),
+        8 => block_acc::<T, P, G, 8>(n, data, first, x, y),
+        12 => block_acc::<T, P, G, 12>(n, data, first, x, y),
+        _ => block_acc::<T, P, G, 16>(n, data, first, x, y),
     }
 }
 
@@ -304,43 +308,42 @@ fn with_tail<T: Lane, const G: usize>(
 /// the first `R` rows of the next panel (those past N are not written). Each row's sum runs
 /// over j ascending, one multiply and one add per term.
 #[inline(always)]
-fn block_acc<T: Lane, const G: usize, const R: usize>(
+fn block_acc<T: Lane, const P: usize, const G: usize, const R: usize>(
     n: usize,
     data: &[T],
     first: usize,
     x: &[T],
     y: &mut [T],
 ) {
-    let stride = n * PANEL;
+    let stride = n * P;
     let panel = |p: usize| &data[p * stride..(p + 1) * stride];
     let panels: [&[T]; G] = std::array::from_fn(|g| panel(first + g));
     let tail = if R > 0 { panel(first + G) } else { &data[..0] };
-    let row0 = first * PANEL;
-    let mut acc = [[T::default(); PANEL]; G];
+    let row0 = first * P;
+    let mut acc = [[T::default(); P]; G];
     for (g, a) in acc.iter_mut().enumerate() {
-        a.copy_from_slice(&y[row0 + g * PANEL..row0 + (g + 1) * PANEL]);
+        a.copy_from_slice(&y[row0 + g * P..row0 + (g + 1) * P]);
     }
-    let tail_row = row0 + G * PANEL;
+    let tail_row = row0 + G * P;
     let tail_rows = R.min(n.saturating_sub(tail_row));
     let mut tacc = [T::default(); R];
     tacc[..tail_rows].copy_from_slice(&y[tail_row..tail_row + tail_rows]);
     for (j, &xj) in x[..n].iter().enumerate() {
         for (a, p) in acc.iter_mut().zip(&panels) {
-            let col: &[T; PANEL] =
-                p[j * PANEL..(j + 1) * PANEL].try_into().expect("a panel column");
+            let col: &[T; P] = p[j * P..(j + 1) * P].try_into().expect("a panel column");
             for (s, &w) in a.iter_mut().zip(col) {
                 *s = *s + w * xj;
             }
         }
         if R > 0 {
-            let col: &[T; R] = tail[j * PANEL..j * PANEL + R].try_into().expect("a panel column");
+            let col: &[T; R] = tail[j * P..j * P + R].try_into().expect("a panel column");
             for (s, &w) in tacc.iter_mut().zip(col) {
                 *s = *s + w * xj;
             }
         }
     }
     for (g, a) in acc.iter().enumerate() {
-        y[row0 + g * PANEL..row0 + (g + 1) * PANEL].copy_from_slice(a);
+        y[row0 + g * P..row0 + (g + 1) * P].copy_from_slice(a);
     }
     y[tail_row..tail_row + tail_rows].copy_from_slice(&tacc[..tail_rows]);
 }
@@ -418,6 +421,11 @@ mod tests {
         assert_eq!(p.size(), 19);
         assert_eq!(p.get(17, 3), w[17 * 19 + 3] * 2.0);
         assert_eq!(p.to_rows(), w.iter().map(|v| v * 2.0).collect::<Vec<_>>());
+        // f32 panels are taller than f64 ones: mapping lays the matrix out again
+        let p32 = p.map(|v| v as f32);
+        assert_eq!(p32.get(17, 3), (w[17 * 19 + 3] * 2.0) as f32);
+        assert_eq!(p32.to_rows(), w.iter().map(|v| (v * 2.0) as f32).collect::<Vec<_>>());
+        assert_eq!(p32, Panels::from_rows(19, &w, |v| (v * 2.0) as f32));
         let empty = Panels::<f64>::from_rows(0, &[], |v: f64| v);
         assert!(empty.is_empty());
         let mut y: Vec<f64> = Vec::new();

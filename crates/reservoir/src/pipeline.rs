@@ -13,9 +13,9 @@
 //!
 //! # The sweeps
 //!
-//! W is cut into blocks of rows, B = [`PANEL`] rows in f64 and 2 · [`PANEL`] in f32
-//! ([`crate::kernel::Lane::PIPELINE_PANELS`]: the two steps' partial sums of one block fill
-//! eight AVX2 registers), and each block row into tiles of B columns (tile (p, c): row block
+//! W is cut into blocks of [`BLOCK_PANELS`] row panels, B = 16 rows in f64 and 32 in f32
+//! (the two steps' partial sums of one block fill eight AVX2 registers, and the block's two
+//! panels stream side by side), and each block row into tiles of B columns (tile (p, c): row block
 //! p, column block c; P blocks in all). Sweep k finishes step k ("finishing") and starts step
 //! k + 1 ("leading"):
 //!
@@ -45,7 +45,11 @@
 //! their f32 screening run in [`crate::rebasics`]).
 
 use crate::activation::Activation;
-use crate::kernel::{Kernel, PANEL};
+use crate::kernel::Kernel;
+
+/// Row panels per block of a sweep (module docs): two panels of [`crate::kernel::Lane::PANEL`]
+/// rows (16 rows of f64, 32 of f32), whose two steps' sums fill eight AVX2 registers.
+pub const BLOCK_PANELS: usize = 2;
 
 /// One module's run: eq. 2.1 from x(−1) = 0 over `steps` steps.
 #[derive(Debug, Clone, Copy)]
@@ -111,7 +115,7 @@ impl<'a, T: Activation> Stepper<'a, T> {
     pub fn new(run: Run<'a, T>, kernel: Kernel) -> Self {
         let Run { n, w, w_in, inputs, steps, u, .. } = run;
         assert_eq!(u.len(), steps * inputs, "inputs do not match {steps} steps of {inputs}");
-        let len = n.div_ceil(PANEL) * PANEL;
+        let len = n.div_ceil(T::PANEL) * T::PANEL;
         assert_eq!(w.len(), len * n, "panel data does not match {n} neurons");
         assert_eq!(w_in.len(), n * (1 + inputs), "input weights do not match {n} neurons");
         let mut acc_fin = vec![T::default(); len];
@@ -189,10 +193,18 @@ enum Direction {
 /// Sweep k (module docs): finishes step k into `x_cur` and adds step k + 1's terms it can.
 #[inline(always)]
 fn sweep_portable<T: Activation>(s: &mut Sweep<'_, '_, T>) {
+    match T::PANEL {
+        8 => sweep_panels::<T, 8>(s),
+        _ => sweep_panels::<T, 16>(s),
+    }
+}
+
+/// [`sweep_portable`] for panels of `P` rows.
+#[inline(always)]
+fn sweep_panels<T: Activation, const P: usize>(s: &mut Sweep<'_, '_, T>) {
     let n = s.run.n;
-    let panels = n.div_ceil(PANEL);
-    let per = T::PIPELINE_PANELS;
-    let blocks = panels.div_ceil(per);
+    let panels = n.div_ceil(P);
+    let blocks = panels.div_ceil(BLOCK_PANELS);
     let direction = match s.k {
         0 => Direction::First,
         _ if s.k % 2 == 1 => Direction::Down,
@@ -200,29 +212,31 @@ fn sweep_portable<T: Activation>(s: &mut Sweep<'_, '_, T>) {
     };
     for step in 0..blocks {
         let q = if direction == Direction::Down { blocks - 1 - step } else { step };
-        let first = q * per;
-        match (per, panels - first) {
-            (2, 2..) => block::<T, 2>(s, direction, first),
-            _ => block::<T, 1>(s, direction, first),
+        let first = q * BLOCK_PANELS;
+        if panels - first >= 2 {
+            block::<T, P, 2>(s, direction, first);
+        } else {
+            block::<T, P, 1>(s, direction, first);
         }
     }
 }
 
-/// Sweep `s`'s work on the block of `R` row panels from panel `first` on.
+/// Sweep `s`'s work on the block of `R` row panels of `P` rows from panel `first` on.
 #[inline(always)]
-fn block<T: Activation, const R: usize>(
+fn block<T: Activation, const P: usize, const R: usize>(
     s: &mut Sweep<'_, '_, T>,
     direction: Direction,
     first: usize,
 ) {
     let Run { n, w, a, b, steps, .. } = *s.run;
     let lead = s.k + 1 < steps;
-    let stride = n * PANEL;
-    let data: [&[T]; R] =
-        std::array::from_fn(|g| &w[(first + g) * stride..(first + g + 1) * stride]);
-    let rows = first * PANEL..(first + R) * PANEL;
-    let load = |acc: &[T]| -> [[T; PANEL]; R] {
-        std::array::from_fn(|g| acc[rows.start + g * PANEL..][..PANEL].try_into().expect("a panel"))
+    let stride = n * P;
+    let data: [&[[T; P]]; R] = std::array::from_fn(|g| {
+        w[(first + g) * stride..(first + g + 1) * stride].as_chunks::<P>().0
+    });
+    let rows = first * P..(first + R) * P;
+    let load = |acc: &[T]| -> [[T; P]; R] {
+        std::array::from_fn(|g| acc[rows.start + g * P..][..P].try_into().expect("a panel"))
     };
     let mut fin = load(s.acc_fin);
     let mut ld = load(s.acc_lead);
@@ -244,13 +258,12 @@ fn block<T: Activation, const R: usize>(
             one(data, own, after, x_prev, &mut fin);
         }
     }
-    for (g, l) in ld.iter().enumerate() {
-        s.acc_lead[own + g * PANEL..own + (g + 1) * PANEL].copy_from_slice(l);
-    }
-    // Step k's rows of the block are complete: x(k) = b x(k−1) + a tanh(acc).
-    for r in own..after {
-        let t = fin[(r - own) / PANEL][(r - own) % PANEL];
-        x_cur[r] = b * x_prev[r] + a * t.tanh_of();
+    s.acc_lead[rows.clone()].copy_from_slice(ld.as_flattened());
+    // Step k's rows of the block are complete: x(k) = b x(k−1) + a tanh(acc), one
+    // elementwise pass (it vectorises, tanh included).
+    let sums = &fin.as_flattened()[..after - own];
+    for ((x, &xp), &t) in x_cur[own..after].iter_mut().zip(&x_prev[own..after]).zip(sums) {
+        *x = b * xp + a * t.tanh_of();
     }
 }
 
@@ -270,25 +283,25 @@ pub(crate) fn input_term<T: Activation>(w_in: &[T], inputs: usize, u: &[T], acc:
 
 /// `acc += W[block rows, j] x_j` for j in `from..to` (ascending), one step.
 #[inline(always)]
-fn one<T: Activation, const R: usize>(
-    data: [&[T]; R],
+fn one<T: Activation, const P: usize, const R: usize>(
+    data: [&[[T; P]]; R],
     from: usize,
     to: usize,
     x: &[T],
-    acc: &mut [[T; PANEL]; R],
+    acc: &mut [[T; P]; R],
 ) {
     if from >= to {
         return;
     }
     // Local copies of the sums, so that they live in registers through the loop.
     let mut sums = *acc;
-    let cols: [_; R] =
-        std::array::from_fn(|g| data[g][from * PANEL..to * PANEL].chunks_exact(PANEL));
-    let mut cols = cols;
-    for &xj in &x[from..to] {
-        for (a, c) in sums.iter_mut().zip(cols.iter_mut()) {
-            let col = c.next().expect("a panel column");
-            for (s, &wv) in a.iter_mut().zip(col) {
+    let x = &x[from..to];
+    let cols: [&[[T; P]]; R] = std::array::from_fn(|g| &data[g][from..to]);
+    // (lets the compiler drop the bounds checks below)
+    assert!(cols.iter().all(|c| c.len() == x.len()), "a column per x");
+    for (j, &xj) in x.iter().enumerate() {
+        for (a, c) in sums.iter_mut().zip(&cols) {
+            for (s, &wv) in a.iter_mut().zip(&c[j]) {
                 *s = *s + wv * xj;
             }
         }
@@ -300,14 +313,14 @@ fn one<T: Activation, const R: usize>(
 /// the same loads: two independent chains per row.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn both<T: Activation, const R: usize>(
-    data: [&[T]; R],
+fn both<T: Activation, const P: usize, const R: usize>(
+    data: [&[[T; P]]; R],
     from: usize,
     to: usize,
     xf: &[T],
     xl: &[T],
-    fin: &mut [[T; PANEL]; R],
-    ld: &mut [[T; PANEL]; R],
+    fin: &mut [[T; P]; R],
+    ld: &mut [[T; P]; R],
     lead: bool,
 ) {
     if !lead {
@@ -318,12 +331,12 @@ fn both<T: Activation, const R: usize>(
         return;
     }
     let (mut af, mut al) = (*fin, *ld);
-    let mut cols: [_; R] =
-        std::array::from_fn(|g| data[g][from * PANEL..to * PANEL].chunks_exact(PANEL));
-    for (&f, &l) in xf[from..to].iter().zip(&xl[from..to]) {
-        for ((sf, sl), c) in af.iter_mut().zip(al.iter_mut()).zip(cols.iter_mut()) {
-            let col = c.next().expect("a panel column");
-            for ((a, b), &wv) in sf.iter_mut().zip(sl.iter_mut()).zip(col) {
+    let (xf, xl) = (&xf[from..to], &xl[from..to]);
+    let cols: [&[[T; P]]; R] = std::array::from_fn(|g| &data[g][from..to]);
+    assert!(cols.iter().all(|c| c.len() == xf.len()), "a column per x");
+    for (j, (&f, &l)) in xf.iter().zip(xl).enumerate() {
+        for ((sf, sl), c) in af.iter_mut().zip(al.iter_mut()).zip(&cols) {
+            for ((a, b), &wv) in sf.iter_mut().zip(sl.iter_mut()).zip(&c[j]) {
                 *a = *a + wv * f;
                 *b = *b + wv * l;
             }
@@ -339,7 +352,7 @@ mod tests {
     use rand::RngExt as _;
 
     /// Eq. 2.1 written out scalar, each step's sum for row i in the order of the module docs
-    /// (blocks of `T::PIPELINE_PANELS` panels).
+    /// (blocks of [`BLOCK_PANELS`] panels).
     fn reference<T: Activation>(
         n: usize,
         w: &[T],
@@ -349,7 +362,7 @@ mod tests {
         b: T,
         u: &[T],
     ) -> Vec<Vec<T>> {
-        let block = PANEL * T::PIPELINE_PANELS;
+        let block = T::PANEL * BLOCK_PANELS;
         let steps = u.len() / d;
         let mut x = vec![T::default(); n];
         let mut all = Vec::new();
