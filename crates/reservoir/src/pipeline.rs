@@ -108,6 +108,8 @@ pub struct Stepper<'a, T> {
     /// Step k's sums and step k + 1's.
     acc_fin: Vec<T>,
     acc_lead: Vec<T>,
+    /// `W_in` by columns ([`input_columns`]).
+    w_in_cols: Vec<T>,
 }
 
 impl<'a, T: Activation> Stepper<'a, T> {
@@ -118,9 +120,10 @@ impl<'a, T: Activation> Stepper<'a, T> {
         let len = n.div_ceil(T::PANEL) * T::PANEL;
         assert_eq!(w.len(), len * n, "panel data does not match {n} neurons");
         assert_eq!(w_in.len(), n * (1 + inputs), "input weights do not match {n} neurons");
+        let w_in_cols = input_columns(w_in, n, inputs);
         let mut acc_fin = vec![T::default(); len];
         if steps > 0 {
-            input_term(w_in, inputs, &u[..inputs], &mut acc_fin[..n]);
+            input_term_columns(kernel, &w_in_cols, &u[..inputs], &mut acc_fin[..n]);
         }
         let zeros = vec![T::default(); len];
         Self {
@@ -131,19 +134,20 @@ impl<'a, T: Activation> Stepper<'a, T> {
             x_cur: zeros.clone(),
             acc_fin,
             acc_lead: zeros,
+            w_in_cols,
         }
     }
 
     /// Finishes the next step t and returns x(t) (N values), or `None` after the last step.
     pub fn advance(&mut self) -> Option<&[T]> {
-        let Run { n, w_in, inputs, steps, u, .. } = self.run;
+        let Run { n, inputs, steps, u, .. } = self.run;
         let k = self.k;
         if k >= steps || n == 0 {
             return None;
         }
         if k + 1 < steps {
             let next = &u[(k + 1) * inputs..(k + 2) * inputs];
-            input_term(w_in, inputs, next, &mut self.acc_lead[..n]);
+            input_term_columns(self.kernel, &self.w_in_cols, next, &mut self.acc_lead[..n]);
         }
         let mut s = Sweep {
             run: &self.run,
@@ -278,6 +282,34 @@ pub(crate) fn input_term<T: Activation>(w_in: &[T], inputs: usize, u: &[T], acc:
             v = v + wk * uk;
         }
         *s = v;
+    }
+}
+
+/// `W_in` (N × (1 + D), row-major) by columns: column k is `[k·N, (k+1)·N)`.
+fn input_columns<T: Copy>(w_in: &[T], n: usize, inputs: usize) -> Vec<T> {
+    (0..=inputs).flat_map(|k| (0..n).map(move |i| w_in[i * (1 + inputs) + k])).collect()
+}
+
+/// [`input_term`] from W_in's columns ([`input_columns`]; `acc` holds N values): the same
+/// sums in the same order, computed for all rows side by side (it vectorises), on `kernel`.
+fn input_term_columns<T: Activation>(kernel: Kernel, cols: &[T], u: &[T], acc: &mut [T]) {
+    crate::kernel::dispatch!(kernel, columns_avx512, columns_avx2, columns_portable, (cols, u, acc))
+}
+
+crate::kernel::target_wrappers!(columns_avx512, columns_avx2 => columns_portable
+    <T: Activation>(cols: &[T], u: &[T], acc: &mut [T]));
+
+#[inline(always)]
+fn columns_portable<T: Activation>(cols: &[T], u: &[T], acc: &mut [T]) {
+    let n = acc.len();
+    if n == 0 {
+        return;
+    }
+    acc.copy_from_slice(&cols[..n]);
+    for (col, &uk) in cols[n..].chunks_exact(n).zip(u) {
+        for (s, &wk) in acc.iter_mut().zip(col) {
+            *s = *s + wk * uk;
+        }
     }
 }
 
@@ -439,6 +471,22 @@ mod tests {
     fn every_unit_follows_the_documented_order_bit_for_bit() {
         check(|v| v, f64::to_bits);
         check(|v| v as f32, |v: f32| u64::from(v.to_bits()));
+    }
+
+    #[test]
+    fn an_empty_module_runs_no_step() {
+        let run = Run {
+            n: 0,
+            w: &[],
+            w_in: &[],
+            inputs: 2,
+            a: 0.5,
+            b: 0.5,
+            readout: 0,
+            steps: 3,
+            u: &[0.1; 6],
+        };
+        assert!(run.readout().is_empty());
     }
 
     #[test]
