@@ -313,7 +313,6 @@ fn run_candidate<T: Copy + Default + Into<f64>>(
     let mut settled_at = None;
     let zero = [T::default()];
     let tol = cfg.settle_tolerance;
-    let max_change = max_abs_diff::<T>;
     // change[t] = max-abs(x(t) − x(t−1)), kept from the first zero-input step on.
     let mut change: Vec<f64> = Vec::with_capacity(total);
     let k = EARLY_REJECT_WINDOW;
@@ -323,13 +322,13 @@ fn run_candidate<T: Copy + Default + Into<f64>>(
         if t >= cfg.discard_steps {
             output.push(next[readout].into());
         }
-        let step_change = max_change(&next, &x);
+        let step_change = max_abs_diff(&next, &x);
         // Under zero input the map is fixed: x(t) = x(t−1) means a fixed point from t on;
         // x(t) = x(t−2) (with x(t−1) also zero-input) a 2-cycle. Either way the rest of the
         // run is known exactly (for tol = 0) and is filled in.
         let period = if t >= cfg.pulse_steps && step_change <= tol {
             1
-        } else if t > cfg.pulse_steps && max_change(&next, &prev2) <= tol {
+        } else if t > cfg.pulse_steps && max_abs_diff(&next, &prev2) <= tol {
             2
         } else {
             0
