@@ -32,6 +32,12 @@
 //! x ≈ 0.5504, just past the series' range), the mean 0.21 ulp, and 95.6 % of results are
 //! correctly rounded; glibc's `tanh` on the same points: at most 2.06 ulp. The module tests
 //! hold it to 1.5 ulp of a double-double evaluation on 200,000 arguments.
+//!
+//! # In single precision
+//!
+//! The f32 reservoirs (an ESN ensemble with `dtype = "f32"`, reBASICS's screening run) take
+//! [`tanh_quick`]: the same identity with f32 arithmetic and a degree-7 expm1, within 3 f32 ulp
+//! (2.1 measured), and about five times quicker than this f64 tanh.
 
 use crate::kernel::Kernel;
 
@@ -121,15 +127,10 @@ pub fn tanh(x: f64) -> f64 {
     if x.is_nan() { x } else { t }
 }
 
-/// tanh in single precision: [`tanh`] of the argument widened to f64, rounded back.
-#[inline(always)]
-pub fn tanh_f32(x: f32) -> f32 {
-    tanh(f64::from(x)) as f32
-}
-
 /// An element type of [`leaky_tanh`]: f64 or f32.
 pub trait Activation: crate::kernel::Lane {
-    /// This precision's [`tanh`].
+    /// This precision's tanh: [`tanh`] in f64 (within 1.35 ulp), [`tanh_quick`] in f32 (within
+    /// 3 f32 ulp; 2.1 measured).
     fn tanh_of(self) -> Self;
 }
 
@@ -143,12 +144,13 @@ impl Activation for f64 {
 impl Activation for f32 {
     #[inline(always)]
     fn tanh_of(self) -> Self {
-        tanh_f32(self)
+        tanh_quick(self)
     }
 }
 
 /// The leaky update of eq. 2.1 over a state vector: `next_i = b·x_i + a·tanh(pre_i)` (with
-/// `b = 1 − a` given by the caller), on the fastest kernel (all kernels: the same bits).
+/// `b = 1 − a` given by the caller, tanh [`Activation::tanh_of`]), on the fastest kernel (all
+/// kernels: the same bits).
 pub fn leaky_tanh<T: Activation>(a: T, b: T, x: &[T], pre: &[T], next: &mut [T]) {
     leaky_tanh_with(Kernel::best(), a, b, x, pre, next);
 }
@@ -200,11 +202,11 @@ const QUICK_SATURATE: f32 = 9.0;
 /// 1.5 · 2²³: adding it rounds a small f32 to an integer held in the low mantissa bits.
 const ROUND_MAGIC_F32: f32 = 12_582_912.0;
 
-/// A quick tanh in single precision, for reBASICS's screening run only ([`crate::rebasics`]:
-/// only its rejections count, and each is checked against the exact procedure): within
-/// 3 ulp of f32 of the exact value (2.1 measured; module tests). The leaky update over 100
-/// values with it takes about a quarter of the f64 one's time with [`tanh`] (200 against
-/// 830–870 ns on AMD Zen 3 with AVX2).
+/// tanh in single precision: the f32 reservoirs' activation (an ESN ensemble with `dtype =
+/// "f32"`, reBASICS's screening run), within 3 ulp of f32 of the exact value (2.1 measured;
+/// module tests). The leaky update with it takes about a fifth of the f64 one's time with
+/// [`tanh`] (1.2 against 6.7 ns per value over 1000 values on AMD Zen 3 with AVX2; [`tanh`]
+/// of the value widened to f64 took 5.7 ns).
 ///
 /// With `a = min(|x|, 9)` and `y = 2a`: `tanh a = E / (E + 2)`, `E = e^y − 1 =
 /// 2ᵏ·expm1(r) + (2ᵏ − 1)`, `k = round(y / ln 2)`, `r = y − k·ln2_hi − k·ln2_lo` (`|r| ≤
@@ -231,41 +233,6 @@ pub fn tanh_quick(x: f32) -> f32 {
     let t = e / (e + 2.0);
     let t = f32::from_bits(t.to_bits() | (x.to_bits() & (1 << 31)));
     if x.is_nan() { x } else { t }
-}
-
-/// [`leaky_tanh`] in f32 with [`tanh_quick`]: `next_i = b·x_i + a·tanh_quick(pre_i)`, on the
-/// fastest kernel (all kernels: the same bits). reBASICS's screening run.
-pub fn leaky_tanh_quick(a: f32, b: f32, x: &[f32], pre: &[f32], next: &mut [f32]) {
-    leaky_tanh_quick_with(Kernel::best(), a, b, x, pre, next);
-}
-
-/// [`leaky_tanh_quick`] on a given kernel (one this CPU does not run falls back to the
-/// portable one).
-pub fn leaky_tanh_quick_with(
-    kernel: Kernel,
-    a: f32,
-    b: f32,
-    x: &[f32],
-    pre: &[f32],
-    next: &mut [f32],
-) {
-    crate::kernel::dispatch!(
-        kernel,
-        leaky_quick_avx512,
-        leaky_quick_avx2,
-        leaky_quick_portable,
-        (a, b, x, pre, next)
-    )
-}
-
-crate::kernel::target_wrappers!(leaky_quick_avx512, leaky_quick_avx2 => leaky_quick_portable
-    (a: f32, b: f32, x: &[f32], pre: &[f32], next: &mut [f32]));
-
-#[inline(always)]
-fn leaky_quick_portable(a: f32, b: f32, x: &[f32], pre: &[f32], next: &mut [f32]) {
-    for ((nx, &xi), &p) in next.iter_mut().zip(x).zip(pre) {
-        *nx = b * xi + a * tanh_quick(p);
-    }
 }
 
 #[cfg(test)]
@@ -358,7 +325,6 @@ mod tests {
         for x in [1e-300, 5e-324, -2.5e-310, 1e-20, -3e-9] {
             assert_eq!(tanh(x), x, "at {x}");
         }
-        assert_eq!(tanh_f32(0.5), 0.5f64.tanh() as f32);
     }
 
     #[test]
@@ -429,24 +395,6 @@ mod tests {
     }
 
     #[test]
-    fn every_kernel_gives_the_portable_quick_bits() {
-        let mut r = rand::rngs::StdRng::seed_from_u64(5);
-        let n = 1003;
-        let x: Vec<f32> = (0..n).map(|_| r.random::<f32>() * 2.0 - 1.0).collect();
-        let pre: Vec<f32> = (0..n).map(|_| (r.random::<f32>() - 0.5) * 24.0).collect();
-        let mut want = vec![0.0f32; n];
-        leaky_quick_portable(0.3, 0.7, &x, &pre, &mut want);
-        for (i, w) in want.iter().enumerate() {
-            assert_eq!(w.to_bits(), (0.7 * x[i] + 0.3 * tanh_quick(pre[i])).to_bits());
-        }
-        for k in Kernel::available() {
-            let mut got = vec![0.0f32; n];
-            leaky_tanh_quick_with(k, 0.3, 0.7, &x, &pre, &mut got);
-            assert_eq!(got, want, "{k:?}");
-        }
-    }
-
-    #[test]
     fn every_kernel_gives_the_portable_bits() {
         let mut r = rand::rngs::StdRng::seed_from_u64(3);
         let n = 1003;
@@ -461,6 +409,9 @@ mod tests {
         let pre32: Vec<f32> = pre.iter().map(|&v| v as f32).collect();
         let mut want32 = vec![0.0f32; n];
         leaky_portable(0.3f32, 0.7f32, &x32, &pre32, &mut want32);
+        for (i, w) in want32.iter().enumerate() {
+            assert_eq!(w.to_bits(), (0.7 * x32[i] + 0.3 * tanh_quick(pre32[i])).to_bits());
+        }
         for k in Kernel::available() {
             let mut got = vec![0.0; n];
             leaky_tanh_with(k, 0.3, 0.7, &x, &pre, &mut got);

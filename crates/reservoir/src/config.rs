@@ -90,8 +90,8 @@ fn check_module(n: usize, p: f64, g: f64, alpha: f64) -> Result<(), ConfigError>
 
 /// The floating-point type a reservoir runs in (`dtype = "f32" | "f64"`, like ReservoirPy's
 /// `dtype`; default f64, as the thesis). In f32 the ESN ensemble's weights are stored and its
-/// update (eq. 2.1) computed in single precision — half the bytes read per step — and its
-/// readouts are handed on as f64. ρ(W) is always solved in f64 on the f64 draw, and W is
+/// update (eq. 2.1) computed in single precision — half the bytes read per step, tanh
+/// [`crate::activation::tanh_quick`] (within 3 f32 ulp) — and its readouts are handed on as f64. ρ(W) is always solved in f64 on the f64 draw, and W is
 /// rescaled in f64 before it is rounded to f32.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "lowercase")]

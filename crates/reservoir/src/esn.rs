@@ -38,8 +38,9 @@ pub const ESN_CACHE_FORMAT_VERSION: u32 = 5;
 
 /// The ESN features cache's format: [`ESN_CACHE_FORMAT_VERSION`] until 5; 6 since a run takes
 /// two steps per pass over W ([`crate::pipeline`]), which adds the even steps' terms in a
-/// rotated order (the features' last bits change; ρ does not).
-pub const ESN_FEATURES_FORMAT_VERSION: u32 = 6;
+/// rotated order (the features' last bits change; ρ does not); 7 since an f32 run's tanh is
+/// [`crate::activation::tanh_quick`] (f32 features change in their last bits; f64 ones do not).
+pub const ESN_FEATURES_FORMAT_VERSION: u32 = 7;
 
 /// What the radii cache stores: ρ(W) of modules 0, 1, … before rescaling, as `f64::to_bits`.
 /// ρ(W) depends only on the recurrent draw, so the entry is keyed by N, p and the seed alone.

@@ -81,7 +81,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::Digest as _;
 
-use crate::activation::leaky_tanh_quick;
+use crate::activation::leaky_tanh;
 use crate::config::{KawaiRebasicsConfig, RebasicsConfig, ReservoirConfig};
 use crate::error::ReservoirError;
 use crate::kernel::Panels;
@@ -288,7 +288,7 @@ impl Screen {
         run_candidate(cfg, self.w.size(), self.readout, pulse, |x, u, pre, next| {
             crate::pipeline::input_term(&self.w_in, self.inputs, u, pre);
             self.w.mul_acc(x, pre);
-            leaky_tanh_quick(self.leak.0, self.leak.1, x, pre, next);
+            leaky_tanh(self.leak.0, self.leak.1, x, pre, next);
         })
     }
 }
