@@ -406,7 +406,8 @@ mod tests {
             assert_eq!(w.to_bits(), (0.7 * x[i] + 0.3 * tanh(pre[i])).to_bits());
         }
         let x32: Vec<f32> = x.iter().map(|&v| v as f32).collect();
-        let pre32: Vec<f32> = pre.iter().map(|&v| v as f32).collect();
+        // ±12: past tanh_quick's saturation at 9 too
+        let pre32: Vec<f32> = pre.iter().map(|&v| (2.0 * v) as f32).collect();
         let mut want32 = vec![0.0f32; n];
         leaky_portable(0.3f32, 0.7f32, &x32, &pre32, &mut want32);
         for (i, w) in want32.iter().enumerate() {
